@@ -68,6 +68,14 @@ class SemintConfig:
     #: ... while within this distance of it (m); once it holds it keeps holding until the ball
     #: moves away again by more than the step or leaves this zone (hysteresis), ours.
     approach_within_m: float = 0.12
+    #: atRimLevel(ball, src): the ball's centre less than this below the opening's plane (m).
+    #: In the draining scene (5 cm deep inside, ball radius 1.5 cm) the ball lies 3.5 cm deep
+    #: upright and 1.6-1.8 cm deep on the pile in the pouring corner at 40-60 degrees; the one
+    #: lost in the closed loop (drain.dfl, goal 40, seed 305) rose through 1.3 cm two seconds
+    #: before it left. Ours.
+    at_rim_m: float = 0.013
+    #: ... and once it holds, until the ball is deeper than this again (m), ours.
+    at_rim_release_m: float = 0.016
     #: aligned(corner, dest): pouring corner within this angle of the destination (deg), ours.
     aligned_deg: float = 3.0
     #: contact(gripper, board): tool point this close to the board's surface (m), ours.

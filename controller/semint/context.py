@@ -28,6 +28,8 @@ class Memory:
     ball_distance: float | None = None
     ball_time: float | None = None
     ball_approaching: bool = False
+    #: Whether atRimLevel held last cycle (its hysteresis).
+    ball_at_rim: bool = False
 
 
 @dataclass

@@ -50,6 +50,7 @@ FAMILIES: dict[str, tuple[frozenset[str], Family]] = {
     "flowWillReachGoal": (frozenset({"flowWillReachGoal"}), goal.flow_will_reach_goal),
     "closeToOpening": (frozenset({"closeToOpening"}), retained.close_to_opening),
     "approachesOpening": (frozenset({"approachesOpening"}), retained.approaches_opening),
+    "atRimLevel": (frozenset({"atRimLevel"}), retained.at_rim_level),
     "contact": (frozenset({"contact"}), contact.contact),
     "extended": (frozenset({"extended"}), contact.extended),
     "movesTowards": (frozenset({"movesTowards"}), cubes.moves_towards),

@@ -1,7 +1,10 @@
-"""closeToOpening(ball,src): the retained ball near the source's pouring edge (draining).
+"""The retained ball (draining): near the pouring edge, rolling towards it, up at the rim.
 
-The pouring edge is the lowest point of the source's rim (its lowest corner when it has edges);
-the fact holds when the ball's centre is within ``close_to_opening_m`` of it.
+The pouring edge is the lowest point of the source's rim (its lowest corner when it has edges).
+closeToOpening measures the ball's distance to it, approachesOpening its motion towards it, and
+atRimLevel how far below the opening's plane the ball sits, which is what decides whether it can
+roll out: a ball resting in the corner on the floor is deep below the rim at any tilt under 90
+degrees, one lifted by the particles piled under it is not.
 """
 
 from __future__ import annotations
@@ -45,3 +48,25 @@ def approaches_opening(ctx: Context) -> list[Fact]:
         )
     mem.ball_distance, mem.ball_time, mem.ball_approaching = d, s.t, holds
     return [Fact("approachesOpening", (s.ball, ctx.src), holds, d)]
+
+
+def at_rim_level(ctx: Context) -> list[Fact]:
+    """atRimLevel(ball,src): the ball's centre less than ``at_rim_m`` below the opening's plane.
+
+    Once it holds it keeps holding until the ball is back deeper than ``at_rim_release_m``
+    (hysteresis: tilting back flattens the pile under the ball only over a few cycles).
+
+    Depth ``h = (c - b) . u`` with ``c`` the opening's centre, ``b`` the ball's centre and ``u``
+    the source's height axis; the ball can leave over the rim only once ``h`` is under about its
+    radius, whatever the tilt (gravity presses it to the floor until 90 degrees), so the depth
+    tells a ball resting in the corner from one being lifted out by the flow. Value: ``h`` (m);
+    none without a ball.
+    """
+    s = ctx.scene
+    if s.ball is None or s.ball_pos is None:
+        return []
+    h = float((s.source.opening_centre() - np.asarray(s.ball_pos)) @ s.source.up)
+    cfg, mem = ctx.config, ctx.memory
+    holds = h < cfg.at_rim_m or (mem.ball_at_rim and h < cfg.at_rim_release_m)
+    mem.ball_at_rim = holds
+    return [Fact("atRimLevel", (s.ball, ctx.src), holds, h)]

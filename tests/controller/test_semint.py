@@ -296,6 +296,26 @@ def test_approaches_opening_with_hysteresis():
     assert "-approachesOpening(ball,pot)" in step(0.08, 2.0)  # last look too long ago
 
 
+def test_at_rim_level_measures_the_depth_below_the_opening_plane_whatever_the_tilt():
+    src = Box("pot", np.array([0, 0, 0.3]), rot_x(np.radians(60)), np.array([0.06, 0.09, 0.035]))
+    interp = Interpreter(always=["atRimLevel"])
+
+    def at(local):  # a ball given in the pot's own frame
+        sc = scene(source=src, ball="ball", ball_pos=src.pos + src.R @ np.array(local), t=0.0)
+        return interp.step(sc).literals
+
+    # on the floor (depth 7 cm - radius), even in the corner nearest the low rim: deep, safe
+    assert at([0.04, 0.07, -0.02])["-atRimLevel(ball,pot)"] == pytest.approx(0.055)
+    # on the pile, 1.8 cm under the rim's plane: not yet
+    assert at([0.04, 0.07, 0.017])["-atRimLevel(ball,pot)"] == pytest.approx(0.018)
+    # lifted by the flow to 1 cm under it: it can roll out; and it holds until 1.6 cm deep again
+    assert at([0.04, 0.07, 0.025])["atRimLevel(ball,pot)"] == pytest.approx(0.01)
+    assert "atRimLevel(ball,pot)" in at([0.04, 0.07, 0.02])
+    assert "-atRimLevel(ball,pot)" in at([0.04, 0.07, 0.018])
+    # no ball, no fact
+    assert not any("atRimLevel" in k for k in interp.step(scene(source=src, t=0.1)).literals)
+
+
 def test_extended_measures_the_pusher_along_the_board():
     board = Box("board", np.array([0, 0, 0.3]), np.eye(3), np.array([0.15, 0.1, 0.01]))
     interp = Interpreter(always=["extended"])
