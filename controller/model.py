@@ -1,7 +1,7 @@
 """The robot's kinematic model for the controller: pinocchio, reduced to the controlled joints.
 
-Built from the robot's URDF (``sim.robots.robot_spec(name).urdf_path``, the same file MuJoCo loads;
-until that module exists, the example-robot-data PR2). The model is prepared so that its
+Built from the robot's URDF (``sim.robots.robot_spec(name).urdf_path``, the same file MuJoCo
+loads). The model is prepared so that its
 configuration vector *is* the command vector:
 
 - a planar base ``base_x, base_y, base_yaw`` (slide x, slide y, hinge z in the world) is put in
@@ -15,9 +15,7 @@ every command), whatever the order of the kinematic tree.
 
 from __future__ import annotations
 
-import importlib
 import math
-import sysconfig
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,45 +40,10 @@ class RobotDescription:
     velocity_limits: dict[str, float] = field(default_factory=dict)
 
 
-def _erd_urdf(relative: str) -> Path:
-    """Path of a URDF shipped by example-robot-data (installed as a cmeel package)."""
-    base = Path(sysconfig.get_paths()["purelib"])
-    path = base / "cmeel.prefix" / "share" / "example-robot-data" / "robots" / relative
-    if not path.exists():
-        raise FileNotFoundError(f"example-robot-data URDF not found: {path}")
-    return path
-
-
-def _fallback_description(name: str) -> RobotDescription:
-    """The PR2 from example-robot-data, for when ``sim.robots`` is not available."""
-    if name != "pr2":
-        raise ValueError(f"robot {name!r} needs sim.robots (only 'pr2' has a built-in fallback)")
-    arm = (
-        "shoulder_pan_joint",
-        "shoulder_lift_joint",
-        "upper_arm_roll_joint",
-        "elbow_flex_joint",
-        "forearm_roll_joint",
-        "wrist_flex_joint",
-        "wrist_roll_joint",
-    )
-    joints = (*BASE_JOINTS, "torso_lift_joint", *(f"r_{j}" for j in arm), *(f"l_{j}" for j in arm))
-    return RobotDescription(
-        name="pr2",
-        urdf_path=_erd_urdf("pr2_description/urdf/pr2.urdf"),
-        controlled_joints=joints,
-        tool_frames={"right": "r_gripper_tool_frame", "left": "l_gripper_tool_frame"},
-    )
-
-
 def describe_robot(name: str) -> RobotDescription:
-    """The robot's description from ``sim.robots.robot_spec`` (the contract), else the fallback."""
-    try:
-        robots = importlib.import_module("sim.robots")
-    except ModuleNotFoundError as exc:
-        if exc.name not in ("sim.robots", "sim"):
-            raise
-        return _fallback_description(name)
+    """The robot's description from ``sim.robots.robot_spec`` (the contract shared with the sim)."""
+    from sim import robots
+
     spec = robots.robot_spec(name)
     return RobotDescription(
         name=name,

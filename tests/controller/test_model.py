@@ -1,11 +1,12 @@
-"""The controller's robot model: command order, limits, Jacobians, and the built-in PR2 fallback."""
+"""The controller's robot model: command order, limits, Jacobians, and the raw URDF's kinematics."""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 
-from controller.model import BASE_JOINTS, RobotModel, _fallback_description
+from controller.model import BASE_JOINTS, RobotDescription, RobotModel, describe_robot
+from sim.robots import robots_dir
 
 
 def test_base_first_and_limits_from_the_spec(pr2):
@@ -35,8 +36,16 @@ def test_jacobian_of_a_shifted_point_matches_finite_differences(pr2, hold_q):
     np.testing.assert_allclose(w, J[3:] @ dq, atol=1e-10)
 
 
-def test_fallback_urdf_gets_the_planar_base_and_the_same_kinematics(pr2, hold_q):
-    raw = RobotModel(_fallback_description("pr2"))
+def test_the_raw_urdf_gets_the_planar_base_and_the_same_kinematics(pr2, hold_q):
+    # example-robot-data's own PR2 file, not the sim's processed one: prepare_urdf adds the base
+    raw = RobotModel(
+        RobotDescription(
+            name="pr2",
+            urdf_path=robots_dir() / "pr2_description/urdf/pr2.urdf",
+            controlled_joints=pr2.joint_names,
+            tool_frames=describe_robot("pr2").tool_frames,
+        )
+    )
     assert raw.joint_names[:3] == BASE_JOINTS
     assert {"base_yaw", "r_wrist_roll_joint"} <= raw.continuous
     q = hold_q(pr2)
