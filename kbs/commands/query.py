@@ -115,6 +115,23 @@ def request(session: Any, key: str, message: Any, expected: type, timeout: float
     return last
 
 
+def ask(command: str, session: Any, key: str, message: Any, expected: type, timeout: float) -> Any:
+    """``request`` with the CLI's error handling: the reply, or the exit code once reported.
+
+    Nobody answering and unreadable replies exit 1; an ``ErrorReply`` exits as ``error_code``.
+    """
+    from protocol import ErrorReply
+
+    reply = request(session, key, message, expected, timeout)
+    if reply is None:
+        return fail(command, 1, f"no reasoner answered on {key} within {timeout:g} s")
+    if isinstance(reply, ErrorReply):
+        return error_code(command, reply)
+    if not isinstance(reply, expected):
+        return fail(command, 1, f"unreadable reply: {reply}")
+    return reply
+
+
 def open_client(args: argparse.Namespace) -> Any:
     """Open the client session (a context manager that always closes)."""
     from protocol.session import open_session
@@ -150,7 +167,7 @@ def error_code(command: str, err: Any) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Query, print; 1 when no reasoner answers, 2 for an unknown theory or bad facts."""
-    from protocol import ErrorReply, ExplainRequest, InferReply, InferRequest, keys
+    from protocol import ExplainRequest, InferReply, InferRequest, keys
     from protocol.keys import BadName, check_name
     from reasoner import TheoryError, parse_literal
 
@@ -176,24 +193,16 @@ def run(args: argparse.Namespace) -> int:
         options["well_founded"] = args.well_founded == "on"
     req = InferRequest(facts=facts, ask=list(args.ask), options=options)
     with open_client(args) as session:
-        reply = request(session, keys.infer(name), req, InferReply, args.timeout)
-        if reply is None:
-            return fail(
-                "query", 1, f"no reasoner answered on {keys.infer(name)} within {args.timeout:g} s"
-            )
-        if isinstance(reply, ErrorReply):
-            return error_code("query", reply)
-        if not isinstance(reply, InferReply):
-            return fail("query", 1, f"unreadable reply: {reply}")
+        reply = ask("query", session, keys.infer(name), req, InferReply, args.timeout)
+        if isinstance(reply, int):
+            return reply
         out = dict(reply.result)
         explanations = []
         for lit in args.explain:
             ex_req = ExplainRequest(literal=lit, facts=facts, options=options)
-            ex = request(session, keys.explain(name), ex_req, InferReply, args.timeout)
-            if ex is None:
-                return fail("query", 1, f"no reasoner answered on {keys.explain(name)}")
-            if isinstance(ex, ErrorReply):
-                return error_code("query", ex)
+            ex = ask("query", session, keys.explain(name), ex_req, InferReply, args.timeout)
+            if isinstance(ex, int):
+                return ex
             explanations.append((ex.explanations or {}).get(lit))
     if explanations:
         out["explanation"] = explanations

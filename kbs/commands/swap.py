@@ -29,8 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Swap; print the version or the diagnostics."""
-    from kbs.commands.query import error_code, fail, open_client, request
-    from protocol import ErrorReply, ProtocolError, SwapReply, SwapRequest, keys
+    from kbs.commands.query import ask, fail, open_client
+    from protocol import ProtocolError, SwapReply, SwapRequest, keys
     from protocol.keys import BadName, check_name
 
     try:
@@ -41,15 +41,9 @@ def run(args: argparse.Namespace) -> int:
     except (BadName, OSError, UnicodeDecodeError, ProtocolError) as exc:
         return fail("swap", 2, str(exc))
     with open_client(args) as session:
-        reply = request(session, keys.swap(name), req, SwapReply, args.timeout)
-    if reply is None:
-        return fail(
-            "swap", 1, f"no reasoner answered on {keys.swap(name)} within {args.timeout:g} s"
-        )
-    if isinstance(reply, ErrorReply):
-        return error_code("swap", reply)
-    if not isinstance(reply, SwapReply):
-        return fail("swap", 1, f"unreadable reply: {reply}")
+        reply = ask("swap", session, keys.swap(name), req, SwapReply, args.timeout)
+    if isinstance(reply, int):
+        return reply
     if not reply.ok:
         for d in reply.diagnostics:
             print(d, file=sys.stderr)

@@ -28,19 +28,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Ask kbs/reasoner/theories and print the list; 1 when nobody answers."""
-    from kbs.commands.query import error_code, fail, open_client, request
-    from protocol import ErrorReply, TheoryList, keys
+    from kbs.commands.query import ask, open_client
+    from protocol import TheoryList, keys
 
     with open_client(args) as session:
-        reply = request(session, keys.THEORIES, None, TheoryList, args.timeout)
-    if reply is None:
-        return fail(
-            "theories", 1, f"no reasoner answered on {keys.THEORIES} within {args.timeout:g} s"
-        )
-    if isinstance(reply, ErrorReply):
-        return error_code("theories", reply)
-    if not isinstance(reply, TheoryList):
-        return fail("theories", 1, f"unreadable reply: {reply}")
+        reply = ask("theories", session, keys.THEORIES, None, TheoryList, args.timeout)
+    if isinstance(reply, int):
+        return reply
     fields = ("name", "version", "status", "error", "rules", "loaded_at", "files")
     rows = [{k: t.get(k) for k in fields} for t in reply.theories]
     if args.json:
