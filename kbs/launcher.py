@@ -39,6 +39,8 @@ class RunConfig:
     lockstep: bool = True
     view: bool = False
     record: str | None = None
+    #: write every reasoning cycle (facts with values, decision, sim measures) as a JSON line
+    journal: Path | None = None
     theories_dir: Path = REPO / "theories"
     max_sim_s: float = 120.0
     max_wall_s: float = 900.0
@@ -284,6 +286,7 @@ class Launcher:
         except _Stop:
             pass
         finally:
+            follow.close()
             self.stop(grace=120.0 if self.cfg.record else 5.0)  # a recorder writes on exit
             if main_thread:
                 signal.signal(signal.SIGINT, old_int)
@@ -317,6 +320,43 @@ class _Follower:
         self._last_print = -1e9
         self._last_phase = ""
         self._facts: dict[int, dict[str, Any]] = {}
+        self._journal = cfg.journal.open("w") if cfg.journal else None
+        self._pending: list[Any] = []  # decisions waiting for their facts (journal)
+
+    def close(self) -> None:
+        """Write what is still pending and close the journal, if any."""
+        if self._journal is not None:
+            self._flush_journal(force=True)
+            self._journal.close()
+            self._journal = None
+
+    def _flush_journal(self, force: bool = False) -> None:
+        """Write the pending decisions in order, each once its facts have arrived.
+
+        Facts (from the controller) and decisions (from the reasoner) reach the launcher by
+        different routes, so a decision can come first; one still without facts 8 decisions
+        later (or at the end) is written with none.
+        """
+        import json
+
+        assert self._journal is not None
+        while self._pending and (
+            force or self._pending[0].facts_seq in self._facts or len(self._pending) > 8
+        ):
+            d = self._pending.pop(0)
+            f = self._facts.get(d.facts_seq, {})
+            line = {
+                "t": d.t,
+                "seq": d.facts_seq,
+                "facts": f.get("facts", {}),
+                "perform": sorted(d.perform),
+                "query": list(d.query),
+                "rules": d.rules,
+                "version": d.version,
+                "error": d.error,
+                "measures": f.get("measures", self.measures),
+            }
+            self._journal.write(json.dumps(line) + "\n")
 
     def handle(self, kind: str, payload: bytes) -> None:
         """Take one message of the run (state, decision or status)."""
@@ -326,9 +366,16 @@ class _Follower:
             f = p.try_decode(payload, p.Facts)
             if isinstance(f, p.ProtocolError):
                 return
-            self._facts[f.seq] = {"facts": f.facts, "goal": f.goal, "theory": f.theory}
+            self._facts[f.seq] = {
+                "facts": f.facts,
+                "goal": f.goal,
+                "theory": f.theory,
+                "measures": dict(self.measures),  # the sim's truth when these were computed
+            }
             while len(self._facts) > 64:  # only the facts of decisions still to come
                 self._facts.pop(next(iter(self._facts)))
+            if self._journal is not None:
+                self._flush_journal()
         elif kind == "state":
             st = p.try_decode(payload, p.State)
             if isinstance(st, p.ProtocolError):
@@ -349,6 +396,9 @@ class _Follower:
                 return
             if d.error:
                 self.on_event(TraceEvent(d.t, "error", f"reasoner: {d.error}"))
+            if self._journal is not None:
+                self._pending.append(d)
+                self._flush_journal()
             rules = {k: sorted(v) for k, v in d.rules.items()}
             if sorted(d.perform) != self.perform or rules != self._rules:
                 # a new primitive set, or the same one now concluded by other rules

@@ -57,6 +57,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--max-wall-s", type=float, default=1800.0, help="wall-time budget (s)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="write the outcome as JSON")
+    parser.add_argument(
+        "--journal",
+        type=Path,
+        metavar="FILE",
+        help="write every reasoning cycle (facts with values, decision, measures) as JSON lines",
+    )
     parser.add_argument("-q", "--quiet", action="store_true", help="only the outcome")
 
 
@@ -82,6 +88,7 @@ def config_from_args(args: argparse.Namespace, task: str):
         lockstep=lockstep,
         view=args.view,
         record=getattr(args, "record", None),
+        journal=getattr(args, "journal", None),
         theories_dir=args.theories,
         max_sim_s=args.max_sim_s or DEFAULT_MAX_SIM_S[task],
         max_wall_s=args.max_wall_s,

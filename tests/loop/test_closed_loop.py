@@ -6,6 +6,7 @@ is read from the sim's ground truth, never from the controller's own counts.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -16,8 +17,9 @@ from kbs.outcome import summarize
 
 
 @pytest.mark.timeout(600)
-def test_lockstep_pour_reaches_a_small_goal() -> None:
-    cfg = RunConfig(task="pour", goal=5, seed=3, max_sim_s=150, max_wall_s=500)
+def test_lockstep_pour_reaches_a_small_goal(tmp_path) -> None:
+    journal = tmp_path / "run.jsonl"
+    cfg = RunConfig(task="pour", goal=5, seed=3, max_sim_s=150, max_wall_s=500, journal=journal)
     result = Launcher(cfg).run()
     rec = summarize("pour", 5, result)
     assert result.ended == "done", result.message
@@ -29,6 +31,13 @@ def test_lockstep_pour_reaches_a_small_goal() -> None:
     # every decision names the theory version that made it and the rules behind its primitives
     assert all(d["version"] for d in result.decisions)
     assert all(set(d["rules"]) >= set(d["perform"]) for d in result.decisions)
+    # the journal has one line per reasoning cycle (every 0.1 s of sim time), each with the
+    # facts it answered (values included) and the sim's counts at the time
+    lines = [json.loads(line) for line in journal.read_text().splitlines()]
+    assert len(lines) >= 0.9 * result.sim_time / 0.1
+    assert [x["seq"] for x in lines] == sorted({x["seq"] for x in lines})
+    assert all(x["facts"] and "in_destination" in x["measures"] for x in lines[1:-1])
+    assert any(k.startswith("isTilted(") and v > 0 for x in lines for k, v in x["facts"].items())
 
 
 @pytest.mark.timeout(120)
