@@ -102,10 +102,24 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def save_json(path: Path, task: str, theory: str, records: list[dict[str, Any]]) -> dict:
-    """Write the eval JSON file: task, theory, runs and summary."""
+def save_json(
+    path: Path, task: str, theory: str, records: list[dict[str, Any]], complete: bool = True
+) -> dict:
+    """Write the eval JSON file: task, theory, runs and summary; ``complete`` false meanwhile.
+
+    Written through a temporary file and renamed, so a reader (or an interrupted eval) never
+    finds half a file.
+    """
     import json
 
-    doc = {"task": task, "theory": theory, "runs": records, "summary": summary(records)}
-    path.write_text(json.dumps(doc, indent=2, default=float))
+    doc = {
+        "task": task,
+        "theory": theory,
+        "complete": complete,
+        "runs": records,
+        "summary": summary(records),
+    }
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2, default=float))
+    tmp.replace(path)
     return doc

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 from pathlib import Path
 
 
@@ -45,7 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="sim-time budget per run (default: pour 180, drain 300, scrape 180)",
     )
     parser.add_argument("--max-wall-s", type=float, default=1800.0, help="wall budget per run")
-    parser.add_argument("--json", type=Path, metavar="FILE", help="write runs and summary")
+    parser.add_argument(
+        "--json",
+        type=Path,
+        metavar="FILE",
+        help="write runs and summary (rewritten as each run ends, complete: false until the last)",
+    )
     parser.add_argument("--report", type=Path, metavar="DIR", help="write the report folder")
 
 
@@ -69,10 +75,17 @@ def run(args: argparse.Namespace) -> int:
         max_wall_s=args.max_wall_s,
     )
     bar = tqdm(total=len(episodes), desc=f"eval {args.task}", unit="run", file=sys.stderr)
+    finished: list[dict] = []
+    lock = threading.Lock()
 
     def done(rec: dict) -> None:
-        bar.update(1)
-        bar.set_postfix_str(f"seed {rec['seed']}: {rec['ended']}, error {rec['goal_error']:+g}")
+        with lock:  # called from the worker threads
+            bar.update(1)
+            bar.set_postfix_str(f"seed {rec['seed']}: {rec['ended']}, error {rec['goal_error']:+g}")
+            finished.append(rec)
+            if args.json:  # what has finished survives an interrupted eval
+                order = sorted(finished, key=lambda r: r["seed"])
+                save_json(args.json, args.task, theory, order, complete=False)
 
     pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done)
     bar.close()

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
-from kbs.evaluation import plan, summary
+from kbs.evaluation import plan, save_json, summary
 from kbs.launcher import RunResult
 from kbs.outcome import summarize
 from kbs.report import stage_decisions, write_graphs, write_table
@@ -53,6 +54,26 @@ def test_plan_gives_every_run_its_own_seed_and_summary_groups_rows() -> None:
     first = rows[0]
     assert (first["goal"], first["friction"]) == (10, 1)
     assert first["goal_error_mean"] == 0.5 and first["success_rate"] == 0.5
+
+
+def test_eval_json_is_marked_incomplete_until_the_last_run(tmp_path: Path) -> None:
+    rec = {
+        "goal": 10,
+        "friction": 1,
+        "goal_error": 1,
+        "spilled": 0,
+        "success": True,
+        "duration_s": 9.0,
+        "seed": 3,
+    }
+    out = tmp_path / "eval.json"
+    save_json(out, "pour", "pour", [rec], complete=False)
+    doc = json.loads(out.read_text())
+    assert doc["complete"] is False and doc["summary"][0]["n"] == 1
+    save_json(out, "pour", "pour", [rec, {**rec, "seed": 4}])
+    doc = json.loads(out.read_text())
+    assert doc["complete"] is True and doc["summary"][0]["n"] == 2
+    assert [p.name for p in tmp_path.iterdir()] == ["eval.json"]  # no temporary file left
 
 
 def test_table_puts_the_papers_row_beside_ours(tmp_path: Path) -> None:
