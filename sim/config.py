@@ -80,7 +80,8 @@ class DrainConfig:
     """Draining: a cuboid pot held in both PR2 grippers, 100 particles and one retained ball."""
 
     seed: int = 0
-    #: inner half extents x (forward) and y (between the hands), and the inner height
+    #: inner half extents x (forward) and y (between the hands), and the inner depth (above the
+    #: floor plate ``bottom``)
     pot_inner: tuple[float, float, float] = (0.06, 0.09, 0.07)
     wall: float = 0.0088
     particles: ParticleConfig = field(default_factory=lambda: ParticleConfig(count=100))

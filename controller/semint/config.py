@@ -69,10 +69,10 @@ class SemintConfig:
     #: moves away again by more than the step or leaves this zone (hysteresis), ours.
     approach_within_m: float = 0.12
     #: atRimLevel(ball, src): the ball's centre less than this below the opening's plane (m).
-    #: In the draining scene (5 cm deep inside, ball radius 1.5 cm) the ball lies 3.5 cm deep
-    #: upright and 1.6-1.8 cm deep on the pile in the pouring corner at 40-60 degrees; the one
-    #: lost in the closed loop (drain.dfl, goal 40, seed 305) rose through 1.3 cm two seconds
-    #: before it left. Ours.
+    #: Measured while the draining pot was by mistake 5 cm deep inside (ball radius 1.5 cm): the
+    #: ball lay 3.5 cm deep upright and 1.6-1.8 cm deep on the pile in the pouring corner at
+    #: 40-60 degrees; the one lost in the closed loop (drain.dfl, goal 40, seed 305) rose
+    #: through 1.3 cm two seconds before it left. In the 7 cm pot it lies 5.5 cm deep. Ours.
     at_rim_m: float = 0.013
     #: ... and once it holds, until the ball is deeper than this again (m), ours.
     at_rim_release_m: float = 0.016

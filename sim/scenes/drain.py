@@ -28,10 +28,11 @@ def build(robot: RobotSpec, cfg: DrainConfig, physics: PhysicsConfig) -> World:
     rng = np.random.default_rng(cfg.seed)
     hx, hy, h = cfg.pot_inner
     t = cfg.wall
-    pot = Container("pot", "pot", "box", h, t, half_x=hx, half_y=hy, bottom=cfg.bottom)
+    # Container heights run from the outer bottom: the inner depth h sits on the floor plate
+    pot = Container("pot", "pot", "box", h + cfg.bottom, t, half_x=hx, half_y=hy, bottom=cfg.bottom)
     d = cfg.destination
     dest = common.cup_container("bowl", d)
-    grasp_z = 0.5 * h
+    grasp_z = 0.5 * pot.height
     grip_y = hy + t / 2
     cx, cy, cz = POT_START
     targets = {
