@@ -53,14 +53,13 @@ def approaches_opening(ctx: Context) -> list[Fact]:
 def at_rim_level(ctx: Context) -> list[Fact]:
     """atRimLevel(ball,src): the ball's centre less than ``at_rim_m`` below the opening's plane.
 
-    Once it holds it keeps holding until the ball is back deeper than ``at_rim_release_m``
-    (hysteresis: tilting back flattens the pile under the ball only over a few cycles).
-
     Depth ``h = (c - b) . u`` with ``c`` the opening's centre, ``b`` the ball's centre and ``u``
     the source's height axis; the ball can leave over the rim only once ``h`` is under about its
     radius, whatever the tilt (gravity presses it to the floor until 90 degrees), so the depth
-    tells a ball resting in the corner from one being lifted out by the flow. Value: ``h`` (m);
-    none without a ball.
+    tells a ball resting in the corner from one being lifted out by the flow. Once it holds it
+    keeps holding until the ball is back deeper than ``at_rim_release_m`` (hysteresis: tilting
+    back flattens the pile under the ball only over a few cycles). Value: ``h`` (m); none
+    without a ball.
     """
     s = ctx.scene
     if s.ball is None or s.ball_pos is None:
