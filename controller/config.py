@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from controller.semint import SemintConfig
-from controller.twist import TOKENS, Gains
+from controller.twist import TOKENS, Gains, parse_axis
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 
@@ -76,13 +76,24 @@ class TaskConfig:
         return weight
 
 
+def _is_axis(entry: str) -> bool:
+    """Whether a primitive-table entry is a token, optionally scaled (``"t-*0.2"``)."""
+    try:
+        parse_axis(entry)
+    except ValueError:
+        return False
+    return True
+
+
 def _frame(raw: dict[str, Any]) -> FrameConfig:
     """Validate one ``[[frames]]`` table."""
     prims = {str(k): str(v) for k, v in raw.get("primitives", {}).items()}
-    bad = {k: v for k, v in prims.items() if v not in TOKENS}
+    bad = {k: v for k, v in prims.items() if not _is_axis(v)}
     if bad:
         tokens = sorted(TOKENS)
-        raise ValueError(f"frame {raw.get('name')!r}: unknown axis tokens {bad}; use {tokens}")
+        raise ValueError(
+            f"frame {raw.get('name')!r}: unknown axis tokens {bad}; use {tokens} or TOKEN*SCALE"
+        )
     eq = raw.get("equation", "eq1")
     if eq not in ("eq1", "eq3"):
         raise ValueError(f"frame {raw.get('name')!r}: equation must be eq1 or eq3, not {eq!r}")

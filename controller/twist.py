@@ -15,6 +15,11 @@ and eq. (3), for a second frame (the scraping hand), pushes along a unit directi
 
     v_d2 = a * (p+ - p-) * n_p,   w_d2 = 0.
 
+A table entry may scale its token, ``"t+*3"``: that primitive sets the token to 3 instead of 1,
+i.e. tilts at 3 beta (a theory's fast or gentle variant of a paper primitive, e.g.
+drain_precise's ``increaseTiltingFast``). When several active primitives share a token it takes
+the largest of their values, so a gentle variant never slows the paper's primitive beside it.
+
 Two tokens besides the paper's are accepted: ``w+`` moves along the horizontal unit vector from
 the source towards the destination (for ``moveTowards``), and ``r~`` rotates about n_z with the
 sign SEMINT measured (for ``rotateTowards``: turn the pouring corner towards the destination).
@@ -30,6 +35,7 @@ import numpy as np
 
 #: Every axis token a primitive table may use.
 TOKENS: frozenset[str] = frozenset({f"{a}{s}" for a in "xyztrpw" for s in "+-"} | {"r~"})
+_AXIS = re.compile(r"^\s*([a-z][+\-~])\s*(?:\*\s*([0-9]*\.?[0-9]+(?:[eE][+\-]?[0-9]+)?))?\s*$")
 _NAME = re.compile(r"^\s*(?:P_)?([A-Za-z_][A-Za-z0-9_]*)\s*(?:\(.*\))?\s*$")
 
 
@@ -51,24 +57,39 @@ def primitive_name(primitive: str) -> str:
     return m.group(1)
 
 
+def parse_axis(entry: str) -> tuple[str, float]:
+    """A primitive-table entry to its token and scale: ``"t-"`` -> ``("t-", 1.0)``,
+    ``"t-*0.2"`` -> ``("t-", 0.2)``; ValueError for an unknown token or a scale that is not > 0."""
+    m = _AXIS.match(entry)
+    if not m or m.group(1) not in TOKENS:
+        tokens = sorted(TOKENS)
+        raise ValueError(f"not an axis token: {entry!r} (use one of {tokens}, or TOKEN*SCALE)")
+    scale = float(m.group(2)) if m.group(2) else 1.0
+    if scale <= 0.0:
+        raise ValueError(f"axis scale must be > 0: {entry!r}")
+    return m.group(1), scale
+
+
 def boolean_set(
     primitives: Iterable[str], table: Mapping[str, str]
 ) -> tuple[dict[str, float], list[str]]:
     """The Boolean set B of the active primitives, and the primitives the table does not know.
 
-    B maps each token to 1.0 if any active primitive maps to it, else 0.0 (every token present).
+    B maps each token to 1.0 if any active primitive maps to it, else 0.0 (every token present);
+    a scaled entry (``"t-*0.2"``) contributes its scale, and a token takes the largest contribution.
     """
     b = dict.fromkeys(TOKENS, 0.0)
     unknown: list[str] = []
     for p in primitives:
         try:
-            token = table.get(primitive_name(p))
+            entry = table.get(primitive_name(p))
         except ValueError:
-            token = None
-        if token is None:
+            entry = None
+        if entry is None:
             unknown.append(p)
         else:
-            b[token] = 1.0
+            token, scale = parse_axis(entry)
+            b[token] = max(b[token], scale)
     return b, unknown
 
 

@@ -17,6 +17,7 @@ reasoner = pytest.importorskip("reasoner", reason="the reasoner package is not i
 if not hasattr(reasoner, "load_theory"):  # the package exists before its API lands
     pytest.skip("reasoner.load_theory is not available yet", allow_module_level=True)
 
+from controller.config import CONFIG_DIR, load_task  # noqa: E402
 from kbs.theory_tests import (  # noqa: E402
     SituationFileError,
     TheoryCache,
@@ -29,25 +30,10 @@ REPO = HERE.parent
 SUITES = sorted((HERE / "tests").glob("*.toml"))
 THEORIES = sorted(HERE.glob("*.dfl"))
 
-#: Primitive names the controller maps to motion (controller/configs/*.toml [frames.primitives]):
-#: the paper's ten, the authors' moveTowards/rotateTowards, scraping's pushMore/pushLess.
-KNOWN_PRIMITIVES = frozenset(
-    {
-        "moveLeft",
-        "moveRight",
-        "moveUp",
-        "moveDown",
-        "moveForward",
-        "moveBack",
-        "increaseTilting",
-        "decreaseTilting",
-        "rotateLeft",
-        "rotateRight",
-        "moveTowards",
-        "rotateTowards",
-        "pushMore",
-        "pushLess",
-    }
+#: Primitive names the controller maps to motion: every [frames.primitives] key of every task
+#: config (controller/configs/*.toml), so a theory's new primitive needs its table entry first.
+KNOWN_PRIMITIVES = frozenset().union(
+    *(load_task(p).primitive_names for p in sorted(CONFIG_DIR.glob("*.toml")))
 )
 
 _CACHE = TheoryCache()

@@ -7,12 +7,13 @@ import itertools
 import numpy as np
 import pytest
 
-from controller.config import load_task
+from controller.config import load_task, parse_task
 from controller.twist import (
     Gains,
     boolean_set,
     eq1_twist,
     eq3_twist,
+    parse_axis,
     primitive_name,
     tilt_direction,
 )
@@ -110,3 +111,40 @@ def test_eq3_pushes_along_its_axis_without_rotation():
         b, unknown = boolean_set(prims, table)
         assert not unknown
         np.testing.assert_allclose(eq3_twist(b, G, n_p), [0, sign * G.push, 0, 0, 0, 0])
+
+
+def test_scaled_entries_set_their_scale_and_the_largest_wins():
+    """A token at a fraction or multiple of its gain; shared tokens take the largest value."""
+    table = {**TABLE, "decreaseTiltingGently": "t-*0.15", "increaseTiltingFast": "t+*3"}
+    b, unknown = boolean_set(["decreaseTiltingGently(cup)"], table)
+    assert not unknown and b["t-"] == pytest.approx(0.15)
+    np.testing.assert_allclose(eq1_twist(b, G, N_T, N_Z)[3:], -0.15 * G.gamma * N_T)
+    b, _ = boolean_set(["decreaseTiltingGently(cup)", "decreaseTilting(cup)"], table)
+    assert b["t-"] == 1.0  # the paper's primitive at full speed is never slowed by a gentle one
+    b, _ = boolean_set(["increaseTilting(cup)", "increaseTiltingFast(cup)"], table)
+    np.testing.assert_allclose(eq1_twist(b, G, N_T, N_Z)[3:], 3 * G.beta * N_T)
+
+
+def test_drain_table_tilts_fast_at_three_beta():
+    b, unknown = boolean_set(["increaseTiltingFast(pot)"], load_task("drain").frames[0].primitives)
+    assert not unknown and b["t+"] == 3.0
+
+
+@pytest.mark.parametrize(
+    "entry, expected",
+    [("t-", ("t-", 1.0)), ("t-*0.2", ("t-", 0.2)), (" t+ * 3 ", ("t+", 3.0)), ("r~", ("r~", 1.0))],
+)
+def test_parse_axis_reads_tokens_and_scales(entry, expected):
+    assert parse_axis(entry) == expected
+
+
+@pytest.mark.parametrize("entry", ["q+", "t-*0", "t-*-1", "t-*x", "t", ""])
+def test_parse_axis_rejects_bad_entries(entry):
+    with pytest.raises(ValueError):
+        parse_axis(entry)
+
+
+def test_a_task_table_with_a_bad_entry_is_refused_with_the_entry_named():
+    raw = {"frames": [{"name": "source", "arms": ["right"], "primitives": {"tip": "t-*fast"}}]}
+    with pytest.raises(ValueError, match="tip"):
+        parse_task(raw)
