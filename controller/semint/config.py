@@ -28,6 +28,8 @@ class SemintConfig:
     tilted_deg: float = 45.0
     #: upright(src): tilt at most this (deg), authors' 10.
     upright_deg: float = 10.0
+    #: overTilted(src): tilt at least this (deg): the opening faces down, the rest falls out, ours.
+    over_tilted_deg: float = 100.0
     #: poursTo needs the source tilted beyond upright (outflow while upright is sloshing), ours.
     pours_requires_tilt: bool = True
     #: Flow rate = mean outflow over this many reasoning cycles, authors' 3.
@@ -65,9 +67,12 @@ class SemintConfig:
     #: approachesOpening(ball, src): the ball's distance to the pouring corner shrank by more
     #: than this since the last cycle (m, 2 cm/s at 10 Hz) ...
     approach_step_m: float = 0.002
-    #: ... while within this distance of it (m); once it holds it keeps holding until the ball
-    #: moves away again by more than the step or leaves this zone (hysteresis), ours.
+    #: ... while within this distance of it (m); once it holds it keeps holding while the ball
+    #: still comes closer by more than this a cycle (m, 5 mm/s; hysteresis), ours. Until
+    #: 2026-12-16 it held until the ball moved away, so a ball at rest on the pile 4 cm from the
+    #: corner "approached" for ever and the pot rocked at 45 degrees (drain_precise, seed 303).
     approach_within_m: float = 0.12
+    approach_release_m: float = 0.0005
     #: atRimLevel(ball, src): the ball's centre less than this below the opening's plane (m).
     #: Measured while the draining pot was by mistake 5 cm deep inside (ball radius 1.5 cm): the
     #: ball lay 3.5 cm deep upright and 1.6-1.8 cm deep on the pile in the pouring corner at

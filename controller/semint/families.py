@@ -36,6 +36,7 @@ FAMILIES: dict[str, tuple[frozenset[str], Family]] = {
     "aligned": (frozenset({"aligned"}), opening.aligned),
     "tilted": (frozenset({"isTilted"}), tilt.tilted),
     "upright": (frozenset({"upright"}), tilt.upright),
+    "overTilted": (frozenset({"overTilted"}), tilt.over_tilted),
     "contains": (frozenset({"contains"}), containment.contains),
     "poursTo": (frozenset({"poursTo"}), flow.pours_to),
     "flowSpeed": (frozenset({"slowFlowFrom", "fastFlowFrom"}), flow.flow_speed),

@@ -30,10 +30,11 @@ def approaches_opening(ctx: Context) -> list[Fact]:
 
     Holds when, within ``approach_within_m`` of the corner, the ball's distance to it shrank by
     more than ``approach_step_m`` since the previous reasoning cycle; once it holds, it keeps
-    holding until the ball moves away again by more than the step or leaves that zone
+    holding while the ball still comes closer by more than ``approach_release_m`` a cycle
     (hysteresis: a ball that merely slows down while the pot tilts back is still on its way out,
-    and closeToOpening released after two cycles of tilting back in the closed loop). Compared
-    with the last measurement only when that was at most 0.25 s ago; none without a ball.
+    and closeToOpening released after two cycles of tilting back in the closed loop), so it
+    ends once the ball stops, rolls back or leaves that zone. Compared with the last
+    measurement only when that was at most 0.25 s ago; none without a ball.
     """
     s, mem, cfg = ctx.scene, ctx.memory, ctx.config
     if s.ball is None or s.ball_pos is None:
@@ -44,7 +45,7 @@ def approaches_opening(ctx: Context) -> list[Fact]:
     if recent and mem.ball_distance is not None and d <= cfg.approach_within_m:
         shrink = mem.ball_distance - d
         holds = shrink > cfg.approach_step_m or (
-            mem.ball_approaching and shrink >= -cfg.approach_step_m
+            mem.ball_approaching and shrink > cfg.approach_release_m
         )
     mem.ball_distance, mem.ball_time, mem.ball_approaching = d, s.t, holds
     return [Fact("approachesOpening", (s.ball, ctx.src), holds, d)]

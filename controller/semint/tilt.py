@@ -1,7 +1,8 @@
 """Tilt of the source: the angle between its height axis and the common frame's up axis.
 
 isTilted(src) at ``tilted_deg`` or more (the authors' tilt reference, 45 deg); upright(src) at
-``upright_deg`` or less (10 deg). Both carry the angle in degrees.
+``upright_deg`` or less (10 deg); overTilted(src) at ``over_tilted_deg`` or more (100 deg, ours:
+the opening turned down, where a pot dumps what is left). All carry the angle in degrees.
 """
 
 from __future__ import annotations
@@ -31,3 +32,9 @@ def upright(ctx: Context) -> list[Fact]:
     """upright(src); value: tilt angle (deg)."""
     a = tilt_deg(ctx)
     return [Fact("upright", (ctx.src,), a <= ctx.config.upright_deg, a)]
+
+
+def over_tilted(ctx: Context) -> list[Fact]:
+    """overTilted(src); value: tilt angle (deg)."""
+    a = tilt_deg(ctx)
+    return [Fact("overTilted", (ctx.src,), a >= ctx.config.over_tilted_deg, a)]

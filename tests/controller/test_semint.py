@@ -87,6 +87,13 @@ def test_tilted_and_upright_with_the_angle():
     assert set(lits) == {"-isTilted(cup)", "-upright(cup)"}
 
 
+def test_over_tilted_from_100_degrees():
+    lits = facts(scene(source=cup(R=rot_x(np.radians(95)))), ["overTilted"])
+    assert lits == {"-overTilted(cup)": pytest.approx(95.0)}
+    lits = facts(scene(source=cup(R=rot_x(np.radians(105)))), ["overTilted"])
+    assert lits == {"overTilted(cup)": pytest.approx(105.0)}
+
+
 def test_contains_counts():
     src = cup()
     lits = facts(scene(source=src, points=points_in(src, 12)), ["contains"])
@@ -290,8 +297,11 @@ def test_approaches_opening_with_hysteresis():
     assert step(0.09, 0.1)["approachesOpening(ball,pot)"] == pytest.approx(0.09)  # 1 cm/cycle
     assert "approachesOpening(ball,pot)" in step(0.089, 0.2)  # slowing down: still holds
     assert "-approachesOpening(ball,pot)" in step(0.095, 0.3)  # rolls back 6 mm: released
-    assert "-approachesOpening(ball,pot)" in step(0.094, 0.4)  # creeping 1 mm: not enough
-    assert "-approachesOpening(ball,pot)" in step(0.14, 0.5)  # outside the 12 cm zone
+    assert "approachesOpening(ball,pot)" in step(0.085, 0.35)  # on its way again
+    assert "-approachesOpening(ball,pot)" in step(0.0848, 0.4)  # stopped (0.2 mm): released
+    assert "-approachesOpening(ball,pot)" in step(0.085, 0.45)
+    assert "-approachesOpening(ball,pot)" in step(0.084, 0.5)  # creeping 1 mm: not enough
+    assert "-approachesOpening(ball,pot)" in step(0.14, 0.55)  # outside the 12 cm zone
     assert "-approachesOpening(ball,pot)" in step(0.13, 0.6)
     assert "-approachesOpening(ball,pot)" in step(0.08, 2.0)  # last look too long ago
 
