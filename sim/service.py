@@ -204,8 +204,12 @@ class SimService:
         )
 
     def _advance(self) -> None:
+        seen = len(self.world.leak_log)
         self.world.advance(self.period)
         self.seq += 1
+        for t, group, index, reason in self.world.leak_log[seen:]:
+            # A physics failure the outcome only counts; the log says which body, when and how.
+            log.warning("leak: %s %d %s at t=%.3f s", group, index, reason, t)
         if self.recorder is not None:
             self.recorder.maybe_capture()
         if self.viewer is not None:
