@@ -11,7 +11,10 @@ a desired twist (eq. 1, 3) and the full-body QP (eq. 2) a command answering that
 Safe stop: no decision for three reasoner periods, or no reasoner liveliness token
 (``kbs/alive/reasoner/*``) -> zero velocity, said in the log, the command and the status; it
 resumes when decisions come back. A primitive no frame knows is logged (once per decision) and
-ignored. The task ends when the goal is reached and the theory concludes no primitive; the
+ignored. The task ends when the goal is reached and the theory concludes no primitive, or when
+it has concluded none for more than ``IDLE_DECISIONS`` decisions in a row with the source upright
+(the authors' controller stopped after 10 empty decisions; upright, so that a theory holding a
+pouring angle is not taken for done): draining's few-left stop ends short of the goal. The
 outcome goes to ``kbs/<robot>/controller/status``.
 """
 
@@ -38,6 +41,8 @@ log = logging.getLogger("kbs.controller")
 
 #: Safe stop after this many reasoner periods without a decision.
 STALE_PERIODS = 3.0
+#: Empty decisions in a row, the source upright, after which the theory is done (the authors': 10).
+IDLE_DECISIONS = 10
 
 
 @dataclass
@@ -75,6 +80,9 @@ class LoopState:
     phase: str = "starting"
     reason: str = ""
     goal_reached: bool = False
+    upright: bool = False
+    #: consecutive decisions with no primitive while the source stood upright
+    idle: int = 0
     command_seq: int = 0
     last_literals: dict[str, float | None] = field(default_factory=dict)
 
@@ -251,6 +259,8 @@ class ControllerService:
         if lp.decision is not None and msg.facts_seq < lp.decision.facts_seq:
             return  # an older answer arriving late
         perform = tuple(sorted(msg.perform))
+        if lp.decision is None or msg.facts_seq > lp.decision.facts_seq:
+            lp.idle = lp.idle + 1 if not perform and lp.upright else 0
         if perform != lp.perform or lp.decision is None:
             why = "; ".join(f"{p} <- {','.join(msg.rules.get(p, [])) or '?'}" for p in perform)
             log.info("decision %d (%s): %s", msg.facts_seq, msg.theory, why or "no primitive")
@@ -319,6 +329,7 @@ class ControllerService:
                 log.warning("query %s: SEMINT has no family for it; ignored", q)
         self.loop.last_literals = res.literals
         self.loop.goal_reached = any(f.predicate == "goalReached" and f.holds for f in res.facts)
+        self.loop.upright = any(f.predicate == "upright" and f.holds for f in res.facts)
         self.loop.facts_seq += 1
         goal = {} if scene.goal <= 0 else {self.substance: float(scene.goal)}
         msg = Facts(
@@ -413,8 +424,9 @@ class ControllerService:
             if reasoning or self.loop.phase != "safe_stop":
                 self._status(t, "safe_stop", why)
             return False
-        d = self.loop.decision
-        if self.loop.goal_reached and not d.perform and d.facts_seq == self.loop.facts_seq:
+        d, lp = self.loop.decision, self.loop
+        settled = lp.goal_reached or lp.idle > IDLE_DECISIONS
+        if settled and not d.perform and d.facts_seq == lp.facts_seq:
             self._finish(state, scene)
             return True
         res = self.servo.tick(q, d.perform, self._hints(scene))
@@ -445,8 +457,9 @@ class ControllerService:
         from controller.semint.counts import count
 
         c = count(scene)
+        reached = self.loop.goal_reached
         outcome = {
-            "result": "goal_reached",
+            "result": "goal_reached" if reached else "theory_done",
             "goal": float(scene.goal),
             "in_destination": c.in_destination,
             "in_source": c.in_source,
@@ -454,8 +467,9 @@ class ControllerService:
             "t": float(state.t),
         }
         outcome.update({f"measured_{k}": v for k, v in state.measures.items()})
-        self._command(state, np.zeros(self.model.nv), done=True, reason="goal reached")
-        self._status(float(state.t), "done", "goal reached, no primitive", outcome)
+        why = "goal reached" if reached else f"upright, {self.loop.idle} empty decisions"
+        self._command(state, np.zeros(self.model.nv), done=True, reason=why)
+        self._status(float(state.t), "done", f"{why}, no primitive", outcome)
         log.info("done: %s", outcome)
 
     # --- main loop ---------------------------------------------------------------------------

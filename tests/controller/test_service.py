@@ -291,3 +291,63 @@ def test_a_state_it_cannot_use_is_reported_and_the_service_keeps_serving(rig):
         service.stop_event.set()
         worker.join(timeout=5)
     assert not worker.is_alive()
+
+
+@pytest.fixture()
+def upright_rig(pr2, hold_q):
+    """The rig with the cup standing upright (the hand's own frame tilts it by 100 degrees)."""
+    q = hold_q(pr2)
+    pr2.update(q)
+    hand = pr2.placement(pr2.tool_frames["right"])
+    cup = pin.SE3(np.eye(3), hand.translation)
+    bowl = cup.translation + np.array([0.05, 0.3, -0.3])
+    bus = FakeBus()
+    opts = Options(robot=ROBOT, task=load_task("pour"), theory="pour", lockstep=False)
+    service = ControllerService(bus, pr2, opts)
+    reasoner_token(service, True)
+    return service, bus, lambda seq, t: make_state(pr2, q, seq, t, cup, bowl, in_bowl=20)
+
+
+def run_empty(service, bus, state, periods, primitive_at=None):
+    """Handle states, answering every facts message with an empty decision (or, on the
+    ``primitive_at``-th, with moveUp); the step at which the controller finished, or None."""
+    n = 0
+    for k in range(5 * periods):
+        seen = len(bus.sent("/facts", Facts))
+        if service.handle(state(k, k * 0.02)):
+            return k
+        facts = bus.sent("/facts", Facts)
+        if len(facts) > seen:
+            n += 1
+            assert "upright(cup)" in facts[-1].facts
+            decide(service, facts[-1].seq, ["moveUp(cup)"] if n == primitive_at else [])
+    return None
+
+
+def test_done_short_of_the_goal_after_eleven_empty_decisions_upright(upright_rig):
+    """The authors' end: more than 10 empty decisions (draining stops with a few left)."""
+    service, bus, state = upright_rig
+    assert run_empty(service, bus, state, periods=20) is not None
+    assert len(bus.sent("/facts", Facts)) == 11  # done once the 11th empty decision came
+    status = bus.sent("/controller/status", Status)[-1]
+    assert status.phase == "done" and status.outcome["result"] == "theory_done"
+    assert status.outcome["in_destination"] == 20 and "11 empty decisions" in status.reason
+    assert bus.sent("/sim/command", Command)[-1].done
+
+
+def test_a_primitive_restarts_the_count_of_empty_decisions(upright_rig):
+    service, bus, state = upright_rig
+    assert run_empty(service, bus, state, periods=15, primitive_at=8) is None
+    assert service.loop.idle == 7  # decisions 9-15
+
+
+def test_a_tilted_source_holding_still_is_not_done(rig):
+    """A theory may hold a pouring angle with no primitive (pour_precise near the goal)."""
+    service, bus, state = rig  # the rig's cup is tilted by 100 degrees
+    for k in range(5 * 15):
+        seen = len(bus.sent("/facts", Facts))
+        assert service.handle(state(k, k * 0.02, in_bowl=20)) is False
+        facts = bus.sent("/facts", Facts)
+        if len(facts) > seen:
+            decide(service, facts[-1].seq, [])
+    assert service.loop.idle == 0
