@@ -28,6 +28,7 @@ Family = Callable[[Context], list[Fact]]
 FAMILIES: dict[str, tuple[frozenset[str], Family]] = {
     "near": (frozenset({"near"}), placement.near),
     "above": (frozenset({"above", "farAbove"}), placement.above),
+    "clearsRim": (frozenset({"clearsRim"}), placement.clears_rim),
     "direction": (
         frozenset({"leftOf", "rightOf", "behind", "inFrontOf"}),
         placement.direction,

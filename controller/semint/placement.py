@@ -31,6 +31,14 @@ def above(ctx: Context) -> list[Fact]:
     ]
 
 
+def clears_rim(ctx: Context) -> list[Fact]:
+    """clearsRim(src,dest): the source's lowest point over the destination's rim; value: that
+    clearance (m). ``above`` measures from the bottom's centre (the authors'): a pot tilted to
+    90 degrees then has its pouring corner 12 cm lower, inside the destination."""
+    clearance = float(ctx.scene.source.bottom_z() - ctx.scene.destination.top_z())
+    return [Fact("clearsRim", (ctx.src, ctx.dest), clearance > 0.0, clearance)]
+
+
 def direction(ctx: Context) -> list[Fact]:
     """leftOf / rightOf / inFrontOf / behind(dest,src): offset per axis beyond the tolerance (m)."""
     offset = ctx.scene.destination.pos[:2] - pouring_point(ctx)[:2]

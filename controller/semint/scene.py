@@ -67,6 +67,10 @@ class Box:
         """Height of the highest corner (for an upright container: its rim)."""
         return float(self.pos[2] + np.abs(self.R[2]) @ self.half)
 
+    def bottom_z(self) -> float:
+        """Height of the lowest corner (for a tilted container: its lip, not its bottom)."""
+        return float(self.pos[2] - np.abs(self.R[2]) @ self.half)
+
     def distance_to(self, point: np.ndarray) -> float:
         """Euclidean distance from a point to the box (0 inside)."""
         local = self.to_local(np.asarray(point, dtype=float)[None])[0]

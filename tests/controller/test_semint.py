@@ -59,6 +59,18 @@ def test_above_and_far_above():
     assert "-above(cup,bowl)" in lits
 
 
+def test_clears_rim_measures_from_the_lowest_corner_of_a_tilted_source():
+    upright = facts(scene(source=cup((0, 0, 0.3))), ["clearsRim", "above"])
+    assert upright["clearsRim(cup,bowl)"] == pytest.approx(upright["above(cup,bowl)"])
+    tipped = cup((0, 0, 0.3), R=rot_x(np.radians(90)))  # on its side: the lowest corner is a rim's
+    lits = facts(scene(source=tipped), ["clearsRim", "above"])
+    lowest = 0.3 - CUP_HALF[1]
+    assert lits["above(cup,bowl)"] == pytest.approx(0.3 - 0.12)  # the bottom's centre: level
+    assert lits["clearsRim(cup,bowl)"] == pytest.approx(lowest - 0.12)
+    low = facts(scene(source=cup((0, 0, 0.15), R=rot_x(np.radians(90)))), ["clearsRim", "above"])
+    assert "above(cup,bowl)" in low and "-clearsRim(cup,bowl)" in low
+
+
 def test_directions_name_the_destination_first():
     # Destination left (+y) and in front (+x) of the source by more than 5 mm.
     lits = facts(scene(source=cup((-0.3, -0.2, 0.3))), ["leftOf", "rightOf", "behind", "inFrontOf"])
