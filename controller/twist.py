@@ -30,6 +30,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -57,9 +58,11 @@ def primitive_name(primitive: str) -> str:
     return m.group(1)
 
 
+@lru_cache(maxsize=256)
 def parse_axis(entry: str) -> tuple[str, float]:
     """A primitive-table entry to its token and scale: ``"t-"`` -> ``("t-", 1.0)``,
-    ``"t-*0.2"`` -> ``("t-", 0.2)``; ValueError for an unknown token or a scale that is not > 0."""
+    ``"t-*0.2"`` -> ``("t-", 0.2)``; ValueError for an unknown token or a scale that is not > 0.
+    Cached: the tables are few and fixed, and boolean_set runs every control tick."""
     m = _AXIS.match(entry)
     if not m or m.group(1) not in TOKENS:
         tokens = sorted(TOKENS)

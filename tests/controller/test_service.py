@@ -308,7 +308,7 @@ def upright_rig(pr2, hold_q):
     return service, bus, lambda seq, t: make_state(pr2, q, seq, t, cup, bowl, in_bowl=20)
 
 
-def run_empty(service, bus, state, periods, primitive_at=None):
+def run_empty(service, bus, state, periods, primitive_at=None, upright=True):
     """Handle states, answering every facts message with an empty decision (or, on the
     ``primitive_at``-th, with moveUp); the step at which the controller finished, or None."""
     n = 0
@@ -319,7 +319,7 @@ def run_empty(service, bus, state, periods, primitive_at=None):
         facts = bus.sent("/facts", Facts)
         if len(facts) > seen:
             n += 1
-            assert "upright(cup)" in facts[-1].facts
+            assert ("upright(cup)" in facts[-1].facts) == upright
             decide(service, facts[-1].seq, ["moveUp(cup)"] if n == primitive_at else [])
     return None
 
@@ -344,10 +344,5 @@ def test_a_primitive_restarts_the_count_of_empty_decisions(upright_rig):
 def test_a_tilted_source_holding_still_is_not_done(rig):
     """A theory may hold a pouring angle with no primitive (pour_precise near the goal)."""
     service, bus, state = rig  # the rig's cup is tilted by 100 degrees
-    for k in range(5 * 15):
-        seen = len(bus.sent("/facts", Facts))
-        assert service.handle(state(k, k * 0.02, in_bowl=20)) is False
-        facts = bus.sent("/facts", Facts)
-        if len(facts) > seen:
-            decide(service, facts[-1].seq, [])
+    assert run_empty(service, bus, state, periods=15, upright=False) is None
     assert service.loop.idle == 0
