@@ -98,25 +98,48 @@ class Container:
             in_xy = (np.abs(local[:, 0]) < self.half_x) & (np.abs(local[:, 1]) < self.half_y)
         return in_z & in_xy
 
-    def through_wall(self, local: np.ndarray, clearance: float) -> np.ndarray:
-        """Mask of local points outside the walls where nothing leaves normally: a leak's sign.
+    def _wall_zones(self, local: np.ndarray, clearance: float) -> tuple[np.ndarray, np.ndarray]:
+        """Masks (in the wall, beyond it) of local points below the rim's clearance zone.
 
-        That is beside the side walls but well below the rim (a body leaving over the rim is
-        above ``height - clearance`` when first seen outside), or under the bottom within the
-        footprint. Apply it to bodies that were inside at the previous check.
+        In the wall: the centre past the inner face of a side wall but not past its outer face.
+        Beyond: past the outer face, or under the bottom within the footprint.
         """
         z = local[:, 2]
+        low = (z > 0.0) & (z < self.height - clearance)
         if self.kind == "cup":
             r = np.hypot(local[:, 0], local[:, 1])
+            inner = self.radius / math.cos(math.pi / self.sides)
             outer = (self.radius + self.wall) / math.cos(math.pi / self.sides)
-            beside = r > self.radius / math.cos(math.pi / self.sides)
+            past_inner, past_outer = r > inner, r > outer
             under = (z <= 0.0) & (r < outer)
         else:
             ax, ay = np.abs(local[:, 0]), np.abs(local[:, 1])
-            beside = (ax > self.half_x) | (ay > self.half_y)
+            past_inner = (ax > self.half_x) | (ay > self.half_y)
+            past_outer = (ax > self.half_x + self.wall) | (ay > self.half_y + self.wall)
             under = (z <= 0.0) & (ax < self.half_x + self.wall) & (ay < self.half_y + self.wall)
-        low = (z > 0.0) & (z < self.height - clearance)
-        return (low & beside) | under
+        return low & past_inner & ~past_outer, (low & past_outer) | under
+
+    def through_wall(self, local: np.ndarray, clearance: float) -> np.ndarray:
+        """Mask of local points beyond the walls where nothing leaves normally: a leak's sign.
+
+        That is past the outer face of a side wall but well below the rim (a body leaving over the
+        rim is above ``height - clearance`` when first seen outside), or under the bottom within
+        the footprint. Apply it to bodies that were inside before (see :meth:`wall_crossings`).
+        """
+        return self._wall_zones(local, clearance)[1]
+
+    def wall_crossings(
+        self, local: np.ndarray, entered: np.ndarray, clearance: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Which bodies went through a wall now, and which are in a wall having come from inside.
+
+        ``entered`` is what this returned as its second mask last time, or-ed with what was
+        inside then. A body pressed into a wall (soft contacts let a 1 g particle squeezed by the
+        30 g draining ball sink its own radius in) that comes back has not leaked; one that
+        reaches the outer face, in one step or over several, has.
+        """
+        in_wall, beyond = self._wall_zones(local, clearance)
+        return entered & beyond, entered & in_wall
 
 
 def _geom(body, name: str, gtype, size, pos, quat=(1.0, 0.0, 0.0, 0.0), rgba=None, bits=None):

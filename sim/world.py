@@ -77,12 +77,15 @@ class World:
         }
         self._leaked: dict[str, np.ndarray] = {}
         self._inside_before: dict[tuple[str, str], np.ndarray] = {}
+        #: bodies in a wall that entered it from inside (a leak once they reach its outer face)
+        self._in_wall: dict[tuple[str, str], np.ndarray] = {}
         self.reset_leaks()
 
     def reset_leaks(self) -> None:
         """Forget past leaks (after settling, before t = 0)."""
         self._leaked = {g: np.zeros(len(ids), dtype=bool) for g, ids in self.group_bodies.items()}
         self._inside_before = {}
+        self._in_wall = {}
         self.leak_log: list[tuple[float, str, int, str]] = []
 
     # --- commands ---------------------------------------------------------------------------
@@ -200,8 +203,9 @@ class World:
     def _track_leaks(self) -> None:
         """Remember bodies that went through a wall, fell through the table, or got lost.
 
-        Through a wall: inside a container at the previous check and now outside its walls where
-        nothing leaves normally (see ``Container.through_wall``). Checked after every physics
+        Through a wall: from inside a container (at the previous check, or into its wall since)
+        to beyond the wall's outer face where nothing leaves normally; a body pressed into a wall
+        that comes back is no leak (``Container.wall_crossings``). Checked after every physics
         step (a bouncing particle can leave over the rim and fall below it within one control
         period). The first reason per body goes to ``leak_log`` as (t, group, index, reason).
         """
@@ -216,12 +220,13 @@ class World:
                 pos, rot = self.pose(self._body_ids[c.body])
                 local = c.local(p, pos, rot)
                 now_in = c.inside(local)
-                was_in = self._inside_before.get((g, name))
+                key = (g, name)
+                was_in = self._inside_before.get(key)
                 if was_in is not None:
-                    self._flag(
-                        g, was_in & c.through_wall(local, clearance=4 * r), f"through {name}"
-                    )
-                self._inside_before[(g, name)] = now_in
+                    entered = was_in | self._in_wall.get(key, False)
+                    crossed, self._in_wall[key] = c.wall_crossings(local, entered, 4 * r)
+                    self._flag(g, crossed, f"through {name}")
+                self._inside_before[key] = now_in
 
     def _flag(self, group: str, mask: np.ndarray, reason: str) -> None:
         new = mask & ~self._leaked[group]
