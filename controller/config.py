@@ -57,10 +57,17 @@ class TaskConfig:
     static: tuple[str, ...] = ()
     #: Extra always-computed facts for particular theories (``[semint.theories.<name>]``).
     always_by_theory: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    #: Thresholds of particular theories (the other keys of ``[semint.theories.<name>]``), on
+    #: top of the task's: a precision theory may stop at its own ``few_left_below``.
+    semint_by_theory: dict[str, SemintConfig] = field(default_factory=dict)
 
     def always_for(self, theory: str) -> tuple[str, ...]:
         """The facts SEMINT computes every cycle when ``theory`` decides."""
         return self.always + self.always_by_theory.get(theory, ())
+
+    def semint_for(self, theory: str) -> SemintConfig:
+        """The SEMINT thresholds when ``theory`` decides: the task's, with the theory's own."""
+        return self.semint_by_theory.get(theory, self.semint)
 
     @property
     def primitive_names(self) -> frozenset[str]:
@@ -125,7 +132,13 @@ def parse_task(raw: dict[str, Any], name: str = "task") -> TaskConfig:
             raise ValueError(f"frame {f.name!r} follows unknown frame {f.follow!r}")
     sem = raw.get("semint", {})
     thresholds = {k: v for k, v in sem.items() if k not in ("always", "static", "theories")}
-    by_theory = {str(t): tuple(v.get("always", ())) for t, v in sem.get("theories", {}).items()}
+    semint = SemintConfig().with_overrides(thresholds)
+    per_theory = {str(t): dict(v) for t, v in sem.get("theories", {}).items()}
+    by_theory = {t: tuple(v.pop("always", ())) for t, v in per_theory.items()}
+    try:
+        semint_by_theory = {t: semint.with_overrides(v) for t, v in per_theory.items() if v}
+    except ValueError as exc:
+        raise ValueError(f"task {name!r}, [semint.theories]: {exc}") from None
     return TaskConfig(
         name=str(raw.get("name", name)),
         theory=str(raw.get("theory", name)),
@@ -134,10 +147,11 @@ def parse_task(raw: dict[str, Any], name: str = "task") -> TaskConfig:
         joint_weights=dict(raw.get("joint_weights", {})),
         acceleration=float(raw.get("qp", {}).get("acceleration", 4.0)),
         position_gain=float(raw.get("qp", {}).get("position_gain", 0.5)),
-        semint=SemintConfig().with_overrides(thresholds),
+        semint=semint,
         always=tuple(sem.get("always", ())),
         static=tuple(sem.get("static", ())),
         always_by_theory=by_theory,
+        semint_by_theory=semint_by_theory,
     )
 
 

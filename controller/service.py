@@ -122,7 +122,8 @@ class ControllerService:
         self.task = opts.task
         self.dt = 1.0 / opts.rate_hz
         self.servo = Servo(model, self.task, self.dt)
-        self.interp = Interpreter(self.task.semint, always=self.task.always_for(opts.theory))
+        self.semint = self.task.semint_for(opts.theory)
+        self.interp = Interpreter(self.semint, always=self.task.always_for(opts.theory))
         self.loop = LoopState()
         self.stop_event = threading.Event()
         self.watch = ReasonerWatch()
@@ -448,7 +449,7 @@ class ControllerService:
         if scene.has_edges:
             from controller.semint.context import Context
 
-            ctx = Context(scene, self.task.semint, self.interp.memory)
+            ctx = Context(scene, self.semint, self.interp.memory)
             sign = float(np.sign(corner_angle(ctx)))
         return Hints(towards=towards, rotate_sign=sign)
 

@@ -59,7 +59,7 @@ def test_start_pose_decision_on_real_facts(start_states, task, theory_name):
     substance = state.scene.get("substance", "particles")
     names = {"source": src, "destination": dst, "substance": substance, "ball": "ball"}
     interp = interpreter.Interpreter(
-        cfg.semint,
+        cfg.semint_for(theory_name),
         always=cfg.always_for(theory_name),
         static=[s.format(**names) for s in cfg.static],
     )

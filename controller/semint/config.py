@@ -81,6 +81,14 @@ class SemintConfig:
     at_rim_m: float = 0.013
     #: ... and once it holds, until the ball is deeper than this again (m), ours.
     at_rim_release_m: float = 0.016
+    #: ballLeads(ball, src): at most this many particles in the source nearer the pouring corner
+    #: than the ball, ours.
+    ball_leads_ahead: int = 0
+    #: ... judged from this tilt on (deg), ours: below it nothing leaves a nearly empty pot
+    #: (the corner's valley still rises towards the rim), and in the floor's corner the bigger
+    #: ball's centre is always nearest the rim (goal 100, seed 345: with 2 left it "led" at 45
+    #: degrees 12 times in a row, each tilt-back the same).
+    ball_leads_deg: float = 75.0
     #: aligned(corner, dest): pouring corner within this angle of the destination (deg), ours.
     aligned_deg: float = 3.0
     #: contact(gripper, board): tool point this close to the board's surface (m), ours.

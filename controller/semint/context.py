@@ -30,6 +30,8 @@ class Memory:
     ball_approaching: bool = False
     #: Whether atRimLevel held last cycle (its hysteresis).
     ball_at_rim: bool = False
+    #: Whether ballLeads held last cycle (held until upright).
+    ball_leads: bool = False
 
 
 @dataclass

@@ -7,7 +7,9 @@ For the precision theories (``docs/theories.md``), counting what is on its way:
 - inFlight(substance): at least one point left the source and is neither in the destination
   nor spilled;
 - projectedGoalReached(dest): in destination + in flight >= goal;
-- nearGoal(dest): 0 < goal - (in destination + in flight) <= max(3, 10 % of the goal).
+- nearGoal(dest): 0 < goal - (in destination + in flight) <= max(3, 10 % of the goal);
+- goalTakesAll(dest): the goal wants at least all that is still in the source, so no flow can
+  overshoot it (draining to the last particle).
 """
 
 from __future__ import annotations
@@ -54,6 +56,13 @@ def near_goal(ctx: Context) -> list[Fact]:
     remaining = goal - (c.in_destination + c.in_flight)
     band = max(ctx.config.near_goal_min, ctx.config.near_goal_fraction * goal)
     return [Fact("nearGoal", (ctx.dest,), goal > 0 and 0 < remaining <= band, remaining)]
+
+
+def goal_takes_all(ctx: Context) -> list[Fact]:
+    """goalTakesAll(dest); value: goal - (in destination + in flight) - in source."""
+    c, goal = ctx.counts, ctx.scene.goal
+    spare = goal - (c.in_destination + c.in_flight) - c.in_source
+    return [Fact("goalTakesAll", (ctx.dest,), goal > 0 and spare >= 0, spare)]
 
 
 def leaving(ctx: Context) -> int:

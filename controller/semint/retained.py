@@ -1,10 +1,11 @@
-"""The retained ball (draining): near the pouring edge, rolling towards it, up at the rim.
+"""The retained ball (draining): near the pouring edge, rolling towards it, up at the rim, ahead.
 
 The pouring edge is the lowest point of the source's rim (its lowest corner when it has edges).
 closeToOpening measures the ball's distance to it, approachesOpening its motion towards it, and
 atRimLevel how far below the opening's plane the ball sits, which is what decides whether it can
 roll out: a ball resting in the corner on the floor is deep below the rim at any tilt under 90
-degrees, one lifted by the particles piled under it is not.
+degrees, one lifted by the particles piled under it is not. ballLeads says whether the ball
+has become the first thing in line for the corner, with the rest behind it.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import numpy as np
 from controller.semint.context import Context
 from controller.semint.facts import Fact
 from controller.semint.opening import lowest_rim_point
+from controller.semint.tilt import tilt_deg
 
 
 def close_to_opening(ctx: Context) -> list[Fact]:
@@ -70,3 +72,29 @@ def at_rim_level(ctx: Context) -> list[Fact]:
     holds = h < cfg.at_rim_m or (mem.ball_at_rim and h < cfg.at_rim_release_m)
     mem.ball_at_rim = holds
     return [Fact("atRimLevel", (s.ball, ctx.src), holds, h)]
+
+
+def ball_leads(ctx: Context) -> list[Fact]:
+    """ballLeads(ball,src): the ball is the nearest thing to the pouring corner, the rest behind.
+
+    Tilted far (``ball_leads_deg``), the particles left and the ball lie in one line in the
+    valley of the pouring corner's two walls, where a 0.5 cm particle cannot pass a 1.5 cm ball:
+    once at most ``ball_leads_ahead`` particles in the source are nearer the corner than the
+    ball, the rest can only leave after it. Once it holds it keeps holding until the source is
+    upright again (``upright_deg``), where the line breaks up on the floor. Value: the particles
+    behind the ball; none without a ball.
+    """
+    s, cfg, mem = ctx.scene, ctx.config, ctx.memory
+    if s.ball is None or s.ball_pos is None:
+        return []
+    corner = lowest_rim_point(ctx)
+    pts = s.points[s.source.contains(s.points)] if len(s.points) else s.points
+    ball = float(np.linalg.norm(np.asarray(s.ball_pos) - corner))
+    dist = np.linalg.norm(pts - corner, axis=1) if len(pts) else np.zeros(0)
+    ahead = int(np.count_nonzero(dist < ball))
+    behind = len(pts) - ahead
+    tilt = tilt_deg(ctx)
+    now = behind > 0 and ahead <= cfg.ball_leads_ahead and tilt >= cfg.ball_leads_deg
+    holds = now or (mem.ball_leads and tilt > cfg.upright_deg)
+    mem.ball_leads = holds
+    return [Fact("ballLeads", (s.ball, ctx.src), holds, behind)]

@@ -271,6 +271,22 @@ def test_flow_aware_goal_facts_count_what_is_in_flight():
     assert made["projectedGoalReached(bowl)"] == 40 and "-nearGoal(bowl)" in made
 
 
+def test_goal_takes_all_when_it_wants_at_least_what_is_left_in_the_source():
+    src, dst = cup(), bowl()
+    flying = np.array([[0.0, 0.0, 0.2]])
+
+    def lits(in_src, in_dst, n_fly, goal):
+        pts = np.vstack(
+            [points_in(src, in_src), points_in(dst, in_dst), np.repeat(flying, n_fly, 0)]
+        )
+        return facts(scene(source=src, dest=dst, points=pts, goal=goal), ["goalTakesAll"])
+
+    assert lits(8, 90, 2, 100)["goalTakesAll(bowl)"] == 0  # 100 - 92 - 8: all of it is wanted
+    assert lits(8, 90, 0, 100)["goalTakesAll(bowl)"] == 2
+    assert lits(50, 30, 0, 40)["-goalTakesAll(bowl)"] == -40  # a flow may overshoot
+    assert "-goalTakesAll(bowl)" in lits(5, 0, 0, 0)  # no goal
+
+
 def test_flow_will_reach_goal_counts_the_particles_sliding_over_the_lip():
     src, dst = cup(), bowl()
     flying = np.array([[0.0, 0.0, 0.2]])  # above the bowl's rim, outside both: in flight
@@ -356,6 +372,65 @@ def test_theory_specific_facts_are_added_by_the_task_config():
     assert "nearGoal" in task.always_for("pour_precise")
     assert "nearGoal" not in task.always_for("pour")
     assert "farAbove" in task.always
+
+
+def test_ball_leads_once_nothing_lies_between_it_and_the_corner_and_holds_until_upright():
+    half = np.array([0.06, 0.09, 0.035])
+
+    def pot(deg):
+        return Box("pot", np.array([0, 0, 0.3]), rot_x(np.radians(deg)), half)
+
+    interp = Interpreter(always=["ballLeads"])
+
+    def step(deg, pts_local, t):
+        src = pot(deg)  # its lowest rim corner is (0.06, -0.09, 0.035) in its own frame
+        world = src.pos + np.array([[0.03, -0.05, -0.01], *pts_local]).reshape(-1, 3) @ src.R.T
+        bowl_pt = np.array([[1.0, 1.0, 0.0]])  # outside the pot: not counted
+        sc = scene(
+            source=src,
+            points=np.vstack([world[1:], bowl_pt]),
+            ball="ball",
+            ball_pos=world[0],
+            has_edges=True,
+            t=t,
+        )
+        return interp.step(sc).literals
+
+    ahead = [[0.045, -0.07, 0.01], [0.055, -0.085, 0.03]]  # between the ball and the corner
+    behind = [[0.0, 0.0, -0.02]]
+    # tilted far, two particles between the ball and the corner, one behind: it does not lead
+    assert step(80, ahead + behind, 0.0)["-ballLeads(ball,pot)"] == 1
+    # those two drained: the ball leads the one behind it
+    assert step(80, behind, 0.1)["ballLeads(ball,pot)"] == 1
+    # tilting back: still holds at 30 degrees (the line has not broken up), released upright
+    assert "ballLeads(ball,pot)" in step(30, behind, 0.2)
+    assert "-ballLeads(ball,pot)" in step(5, behind, 0.3)
+    # below 75 degrees a ball nearest the corner is in the floor's corner, no line yet: no
+    assert "-ballLeads(ball,pot)" in step(60, behind, 0.4)
+    # nothing left behind it: nothing to let pass
+    assert step(80, [], 0.5)["-ballLeads(ball,pot)"] == 0
+    assert not any("ballLeads" in k for k in interp.step(scene(source=pot(80), t=0.6)).literals)
+
+
+def test_a_theory_may_set_its_own_thresholds_on_top_of_the_tasks():
+    from controller.config import parse_task
+
+    raw = {
+        "frames": [{"name": "f", "arms": ["right"], "primitives": {"moveUp": "z+"}}],
+        "semint": {
+            "close_to_opening_m": 0.04,
+            "theories": {"precise": {"always": ["nearGoal"], "few_left_below": 2}},
+        },
+    }
+    task = parse_task(raw)
+    assert task.semint_for("precise").few_left_below == 2
+    assert task.semint_for("precise").close_to_opening_m == 0.04  # the task's still holds
+    assert task.semint_for("other") is task.semint
+    assert task.semint.few_left_below == 6
+    assert task.always_for("precise") == ("nearGoal",)
+    raw["semint"]["theories"]["precise"]["few_left_bellow"] = 3
+    with pytest.raises(ValueError, match="few_left_bellow"):
+        parse_task(raw)
 
 
 def test_a_board_holds_what_lies_on_it():
