@@ -51,6 +51,10 @@ class SemintConfig:
     almost_goal_fraction: float = 0.80
     #: fewLeft(src): fewer than this many particles left in the source, paper 6.3: 6.
     few_left_below: int = 6
+    #: littleLeft(src): fewer than this many left in the source, too few to heap up in the
+    #: pouring corner and come out as a burst (draining: the first flow of 100 is at 73-81
+    #: degrees, a burst of 20-60), ours.
+    little_left_below: int = 30
     #: nearGoal(dest): at most max(near_goal_min, near_goal_fraction * goal) still missing, ours.
     near_goal_min: float = 3.0
     near_goal_fraction: float = 0.10

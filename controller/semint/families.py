@@ -46,6 +46,7 @@ FAMILIES: dict[str, tuple[frozenset[str], Family]] = {
     "goal": (frozenset({"goalReached"}), goal.goal_reached),
     "almostGoal": (frozenset({"almostGoalReached"}), goal.almost_goal_reached),
     "fewLeft": (frozenset({"fewLeft"}), goal.few_left),
+    "littleLeft": (frozenset({"littleLeft"}), goal.little_left),
     "inFlight": (frozenset({"inFlight"}), goal.in_flight),
     "projectedGoal": (frozenset({"projectedGoalReached"}), goal.projected_goal),
     "nearGoal": (frozenset({"nearGoal"}), goal.near_goal),

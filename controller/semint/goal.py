@@ -1,7 +1,8 @@
 """The goal: goalReached / almostGoalReached(dest), fewLeft(src), and the flow-aware goal facts.
 
 goalReached at the goal count in the destination, almostGoalReached from 80 % of it (the
-authors' value), fewLeft when fewer than 6 points remain in the source (paper 6.3, draining).
+authors' value), fewLeft when fewer than 6 points remain in the source (paper 6.3, draining),
+littleLeft when fewer than 30 do (too few for a burst).
 For the precision theories (``docs/theories.md``), counting what is on its way:
 
 - inFlight(substance): at least one point left the source and is neither in the destination
@@ -35,6 +36,12 @@ def few_left(ctx: Context) -> list[Fact]:
     """fewLeft(src); value: count in the source."""
     n = ctx.counts.in_source
     return [Fact("fewLeft", (ctx.src,), n < ctx.config.few_left_below, n)]
+
+
+def little_left(ctx: Context) -> list[Fact]:
+    """littleLeft(src); value: count in the source."""
+    n = ctx.counts.in_source
+    return [Fact("littleLeft", (ctx.src,), n < ctx.config.little_left_below, n)]
 
 
 def in_flight(ctx: Context) -> list[Fact]:

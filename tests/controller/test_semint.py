@@ -287,6 +287,13 @@ def test_goal_takes_all_when_it_wants_at_least_what_is_left_in_the_source():
     assert "-goalTakesAll(bowl)" in lits(5, 0, 0, 0)  # no goal
 
 
+def test_little_left_below_thirty_in_the_source():
+    src = cup()
+    lit = facts(scene(source=src, points=points_in(src, 29)), ["littleLeft"])
+    assert lit["littleLeft(cup)"] == 29
+    assert "-littleLeft(cup)" in facts(scene(source=src, points=points_in(src, 30)), ["littleLeft"])
+
+
 def test_flow_will_reach_goal_counts_the_particles_sliding_over_the_lip():
     src, dst = cup(), bowl()
     flying = np.array([[0.0, 0.0, 0.2]])  # above the bowl's rim, outside both: in flight
