@@ -102,7 +102,8 @@ class Container:
         """Masks (in the wall, beyond it) of local points below the rim's clearance zone.
 
         In the wall: the centre past the inner face of a side wall but not past its outer face.
-        Beyond: past the outer face, or under the bottom within the footprint.
+        Beyond: past the outer face, or under the bottom within the footprint (a body leaving
+        over the rim is above ``height - clearance`` when first seen outside).
         """
         z = local[:, 2]
         low = (z > 0.0) & (z < self.height - clearance)
@@ -118,15 +119,6 @@ class Container:
             past_outer = (ax > self.half_x + self.wall) | (ay > self.half_y + self.wall)
             under = (z <= 0.0) & (ax < self.half_x + self.wall) & (ay < self.half_y + self.wall)
         return low & past_inner & ~past_outer, (low & past_outer) | under
-
-    def through_wall(self, local: np.ndarray, clearance: float) -> np.ndarray:
-        """Mask of local points beyond the walls where nothing leaves normally: a leak's sign.
-
-        That is past the outer face of a side wall but well below the rim (a body leaving over the
-        rim is above ``height - clearance`` when first seen outside), or under the bottom within
-        the footprint. Apply it to bodies that were inside before (see :meth:`wall_crossings`).
-        """
-        return self._wall_zones(local, clearance)[1]
 
     def wall_crossings(
         self, local: np.ndarray, entered: np.ndarray, clearance: float

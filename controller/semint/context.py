@@ -91,6 +91,14 @@ class Context:
             local = self.cache["source_local"] = self.scene.source.to_local(self.scene.points)
         return local  # type: ignore[return-value]
 
+    @property
+    def inside_source(self) -> np.ndarray:
+        """Mask of this cycle's substance points inside the source's volume (computed once)."""
+        mask = self.cache.get("inside_source")
+        if mask is None:
+            mask = self.cache["inside_source"] = self.scene.source.contains(self.scene.points)
+        return mask  # type: ignore[return-value]
+
     def remember(self) -> None:
         """Store this cycle's measurements for the next one (call once, after the facts)."""
         self.memory.outflow.append(self.outflow)

@@ -32,16 +32,20 @@ def almost_goal_reached(ctx: Context) -> list[Fact]:
     return [Fact("almostGoalReached", (ctx.dest,), holds, n)]
 
 
+def _left_below(ctx: Context, predicate: str, below: int) -> list[Fact]:
+    """``predicate(src)``: fewer than ``below`` points in the source; value: the count."""
+    n = ctx.counts.in_source
+    return [Fact(predicate, (ctx.src,), n < below, n)]
+
+
 def few_left(ctx: Context) -> list[Fact]:
     """fewLeft(src); value: count in the source."""
-    n = ctx.counts.in_source
-    return [Fact("fewLeft", (ctx.src,), n < ctx.config.few_left_below, n)]
+    return _left_below(ctx, "fewLeft", ctx.config.few_left_below)
 
 
 def little_left(ctx: Context) -> list[Fact]:
     """littleLeft(src); value: count in the source."""
-    n = ctx.counts.in_source
-    return [Fact("littleLeft", (ctx.src,), n < ctx.config.little_left_below, n)]
+    return _left_below(ctx, "littleLeft", ctx.config.little_left_below)
 
 
 def in_flight(ctx: Context) -> list[Fact]:
@@ -95,7 +99,7 @@ def leaving(ctx: Context) -> int:
         src = ctx.scene.source
         local = ctx.source_local
         cfg = ctx.config
-        inside = src.contains(pts)
+        inside = ctx.inside_source
         at_lip = local[:, 2] >= src.half[2] - cfg.leaving_lip_m
         moving_out = local[:, 2] - prev[:, 2] > cfg.leaving_step_m
         n = int((inside & at_lip & moving_out).sum())

@@ -88,9 +88,9 @@ def ball_leads(ctx: Context) -> list[Fact]:
     if s.ball is None or s.ball_pos is None:
         return []
     corner = lowest_rim_point(ctx)
-    pts = s.points[s.source.contains(s.points)] if len(s.points) else s.points
+    pts = s.points[ctx.inside_source] if len(s.points) else s.points
     ball = float(np.linalg.norm(np.asarray(s.ball_pos) - corner))
-    dist = np.linalg.norm(pts - corner, axis=1) if len(pts) else np.zeros(0)
+    dist = np.linalg.norm(pts - corner, axis=1)
     ahead = int(np.count_nonzero(dist < ball))
     behind = len(pts) - ahead
     tilt = tilt_deg(ctx)
