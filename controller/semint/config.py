@@ -83,9 +83,6 @@ class SemintConfig:
     #: 40-60 degrees; the one lost in the closed loop (drain.dfl, goal 40, seed 305) rose
     #: through 1.3 cm two seconds before it left. In the 7 cm pot it lies 5.5 cm deep. Ours.
     at_rim_m: float = 0.013
-    #: ... and this (m) while the source pours (outflow within the last ``flow_window`` cycles),
-    #: when the flowing pile can lift the ball by a centimetre a cycle; None: ``at_rim_m``. Ours.
-    at_rim_pouring_m: float | None = None
     #: ... and once it holds, until the ball is deeper than this again (m), ours.
     at_rim_release_m: float = 0.016
     #: ballLeads(ball, src): at most this many particles in the source nearer the pouring corner

@@ -59,22 +59,17 @@ def at_rim_level(ctx: Context) -> list[Fact]:
     Depth ``h = (c - b) . u`` with ``c`` the opening's centre, ``b`` the ball's centre and ``u``
     the source's height axis; the ball can leave over the rim only once ``h`` is under about its
     radius, whatever the tilt (gravity presses it to the floor until 90 degrees), so the depth
-    tells a ball resting in the corner from one being lifted out by the flow. While the source
-    pours (``flow_rate > 0``) the onset is ``at_rim_pouring_m`` instead: a flowing pile lifts
-    the ball fast (drain_precise, seed 348: 2.4 cm to out in 0.2 s), a resting one slowly (2
-    mm/s). Once it holds it keeps holding until the ball is back deeper than
-    ``at_rim_release_m`` (hysteresis: tilting back flattens the pile under the ball only over a
-    few cycles). Value: ``h`` (m); none without a ball.
+    tells a ball resting in the corner from one being lifted out by the flow. Once it holds it
+    keeps holding until the ball is back deeper than ``at_rim_release_m`` (hysteresis: tilting
+    back flattens the pile under the ball only over a few cycles). Value: ``h`` (m); none
+    without a ball.
     """
     s = ctx.scene
     if s.ball is None or s.ball_pos is None:
         return []
     h = float((s.source.opening_centre() - np.asarray(s.ball_pos)) @ s.source.up)
     cfg, mem = ctx.config, ctx.memory
-    onset = cfg.at_rim_m
-    if cfg.at_rim_pouring_m is not None and ctx.flow_rate > 0:
-        onset = cfg.at_rim_pouring_m
-    holds = h < onset or (mem.ball_at_rim and h < cfg.at_rim_release_m)
+    holds = h < cfg.at_rim_m or (mem.ball_at_rim and h < cfg.at_rim_release_m)
     mem.ball_at_rim = holds
     return [Fact("atRimLevel", (s.ball, ctx.src), holds, h)]
 

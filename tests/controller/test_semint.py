@@ -361,31 +361,6 @@ def test_at_rim_level_measures_the_depth_below_the_opening_plane_whatever_the_ti
     assert not any("atRimLevel" in k for k in interp.step(scene(source=src, t=0.1)).literals)
 
 
-def test_at_rim_level_has_a_deeper_onset_while_the_source_pours():
-    src = Box("pot", np.array([0, 0, 0.3]), rot_x(np.radians(80)), np.array([0.06, 0.09, 0.035]))
-    dst = bowl((0.0, 0.5, 0.06))
-    config = SemintConfig(at_rim_pouring_m=0.025, at_rim_release_m=0.04)
-    interp = Interpreter(config, always=["atRimLevel"])
-    ball = src.pos + src.R @ np.array([0.04, 0.07, 0.015])  # 2 cm under the rim's plane
-
-    def cycle(in_src, t, interp=interp):
-        pts = np.vstack([points_in(src, in_src), points_in(dst, 20 - in_src)])
-        sc = scene(source=src, dest=dst, points=pts, ball="ball", ball_pos=ball, t=t, total=20)
-        return interp.step(sc).literals
-
-    # at rest, 2 cm deep is deeper than the 1.3 cm onset; once particles leave, it is not
-    assert "-atRimLevel(ball,pot)" in cycle(20, 0.0)
-    assert "-atRimLevel(ball,pot)" in cycle(20, 0.1)
-    assert cycle(18, 0.2)["atRimLevel(ball,pot)"] == pytest.approx(0.02)
-    # the flow stops: held by the hysteresis until 4 cm deep
-    assert "atRimLevel(ball,pot)" in cycle(18, 0.3)
-    # without the pouring onset, the same cycles never reach it
-    plain = Interpreter(SemintConfig(at_rim_release_m=0.04), always=["atRimLevel"])
-    assert all(
-        "-atRimLevel(ball,pot)" in cycle(n, 0.1 * i, plain) for i, n in enumerate([20, 18, 16])
-    )
-
-
 def test_extended_measures_the_pusher_along_the_board():
     board = Box("board", np.array([0, 0, 0.3]), np.eye(3), np.array([0.15, 0.1, 0.01]))
     interp = Interpreter(always=["extended"])
@@ -463,17 +438,6 @@ def test_a_theory_may_set_its_own_thresholds_on_top_of_the_tasks():
     raw["semint"]["theories"]["precise"]["few_left_bellow"] = 3
     with pytest.raises(ValueError, match="few_left_bellow"):
         parse_task(raw)
-
-
-def test_drain_precise_thresholds_come_from_the_drain_config():
-    from controller.config import load_task
-
-    task = load_task("drain")
-    precise, faithful = task.semint_for("drain_precise"), task.semint_for("drain")
-    assert (precise.few_left_below, precise.over_tilted_deg) == (2, 90.0)
-    assert (precise.at_rim_m, precise.at_rim_pouring_m) == (0.013, 0.025)
-    assert (faithful.few_left_below, faithful.over_tilted_deg) == (6, 100.0)
-    assert faithful.at_rim_pouring_m is None
 
 
 def test_a_board_holds_what_lies_on_it():
