@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -83,21 +84,15 @@ class Context:
         recent = [*list(self.memory.outflow)[-(w - 1) :], self.outflow] if w > 1 else [self.outflow]
         return sum(recent) / len(recent)
 
-    @property
+    @cached_property
     def source_local(self) -> np.ndarray:
         """This cycle's substance points in the source's own frame (z along its height axis)."""
-        local = self.cache.get("source_local")
-        if local is None:
-            local = self.cache["source_local"] = self.scene.source.to_local(self.scene.points)
-        return local  # type: ignore[return-value]
+        return self.scene.source.to_local(self.scene.points)
 
-    @property
+    @cached_property
     def inside_source(self) -> np.ndarray:
         """Mask of this cycle's substance points inside the source's volume (computed once)."""
-        mask = self.cache.get("inside_source")
-        if mask is None:
-            mask = self.cache["inside_source"] = self.scene.source.contains(self.scene.points)
-        return mask  # type: ignore[return-value]
+        return self.scene.source.contains(self.scene.points)
 
     def remember(self) -> None:
         """Store this cycle's measurements for the next one (call once, after the facts)."""
