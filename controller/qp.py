@@ -10,6 +10,9 @@ row (m rows). With task rows A_i qdot = b_i stacked into A qdot = b:
 The slacks make every problem feasible whatever the twist and the limits; the joint weights w_q
 say which joints should move (a heavy base moves only when the arm cannot do it alone), and the
 slack weights w_c >> w_q make the tasks nearly exact whenever the limits allow.
+
+proxsuite comes from :mod:`controller.proxqp` (its baseline build: the vectorised ones answer the
+same QP differently depending on the heap, which made reruns of a seed differ).
 """
 
 from __future__ import annotations
@@ -18,8 +21,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import proxsuite
 
+from controller.proxqp import proxsuite
 from controller.tasks import TaskRows
 
 #: Bound used for the slacks, which proxsuite needs as finite box entries.
