@@ -320,6 +320,8 @@ class _Follower:
         self._last_print = -1e9
         self._last_phase = ""
         self._facts: dict[int, dict[str, Any]] = {}
+        #: the sim's measures of the latest states by sim time (facts carry their state's time)
+        self._measures_at: dict[float, dict[str, float]] = {}
         self._journal = cfg.journal.open("w") if cfg.journal else None
         self._pending: list[Any] = []  # decisions waiting for their facts (journal)
 
@@ -333,18 +335,20 @@ class _Follower:
     def _flush_journal(self, force: bool = False) -> None:
         """Write the pending decisions in order, each once its facts have arrived.
 
-        Facts (from the controller) and decisions (from the reasoner) reach the launcher by
-        different routes, so a decision can come first; one still without facts 8 decisions
-        later (or at the end) is written with none.
+        Facts (from the controller), decisions (from the reasoner) and states (from the sim)
+        reach the launcher by different routes, so a decision can come first; one still without
+        facts, or without the measures of the state they were computed from, 8 decisions later
+        (or at the end) is written with what there is (then the latest measures).
         """
         import json
 
         assert self._journal is not None
         while self._pending and (
-            force or self._pending[0].facts_seq in self._facts or len(self._pending) > 8
+            force or len(self._pending) > 8 or self._complete(self._pending[0])
         ):
             d = self._pending.pop(0)
             f = self._facts.get(d.facts_seq, {})
+            measures = self._measures_at.get(f.get("t", -1.0), self.measures)
             line = {
                 "t": d.t,
                 "seq": d.facts_seq,
@@ -354,9 +358,14 @@ class _Follower:
                 "rules": d.rules,
                 "version": d.version,
                 "error": d.error,
-                "measures": f.get("measures", self.measures),
+                "measures": measures,
             }
             self._journal.write(json.dumps(line) + "\n")
+
+    def _complete(self, d: Any) -> bool:
+        """A pending decision's facts and their state's measures have both arrived."""
+        f = self._facts.get(d.facts_seq)
+        return f is not None and f["t"] in self._measures_at
 
     def handle(self, kind: str, payload: bytes) -> None:
         """Take one message of the run (state, decision or status)."""
@@ -370,7 +379,7 @@ class _Follower:
                 "facts": f.facts,
                 "goal": f.goal,
                 "theory": f.theory,
-                "measures": dict(self.measures),  # the sim's truth when these were computed
+                "t": f.t,  # the time of the state they were computed from (its measures)
             }
             while len(self._facts) > 64:  # only the facts of decisions still to come
                 self._facts.pop(next(iter(self._facts)))
@@ -381,6 +390,11 @@ class _Follower:
             if isinstance(st, p.ProtocolError):
                 return
             self.sim_time, self.measures = st.t, dict(st.measures)
+            self._measures_at[st.t] = self.measures
+            while len(self._measures_at) > 256:
+                self._measures_at.pop(next(iter(self._measures_at)))
+            if self._journal is not None and self._pending:
+                self._flush_journal()
             if not self.series or st.t - self.series[-1][0] >= 0.1:
                 self.series.append((st.t, dict(st.measures), list(self.perform)))
             if st.t - self._last_print >= 2.0:
