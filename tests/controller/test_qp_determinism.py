@@ -40,3 +40,22 @@ def test_recorded_qp_has_one_answer_whatever_the_heap():
 
 def test_the_baseline_build_is_loaded():
     assert build_of(proxsuite) == BASELINE
+
+
+def test_a_proxsuite_imported_earlier_is_kept_and_said_so():
+    """Imported before kbs chose, the package's own build stays (two builds cannot coexist)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import logging, proxsuite; logging.basicConfig(); "
+        "import controller.proxqp as P; print(P.build_of(P.proxsuite))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    )
+    assert out.stdout.strip().startswith("proxsuite.proxsuite_pywrap")
+    if out.stdout.strip() != BASELINE:  # a CPU with AVX2 or AVX-512: the package took that one
+        assert "reruns of a seed may differ" in out.stderr
+    else:
+        assert "reruns" not in out.stderr
