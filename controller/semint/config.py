@@ -30,6 +30,9 @@ class SemintConfig:
     upright_deg: float = 10.0
     #: overTilted(src): tilt at least this (deg): the opening faces down, the rest falls out, ours.
     over_tilted_deg: float = 100.0
+    #: pastVertical(src): tilt at least this (deg): the pouring corner's valley runs downhill to
+    #: the opening, so what lies in it rolls out in line, ours.
+    past_vertical_deg: float = 90.0
     #: poursTo needs the source tilted beyond upright (outflow while upright is sloshing), ours.
     pours_requires_tilt: bool = True
     #: Flow rate = mean outflow over this many reasoning cycles, authors' 3.

@@ -38,6 +38,7 @@ FAMILIES: dict[str, tuple[frozenset[str], Family]] = {
     "tilted": (frozenset({"isTilted"}), tilt.tilted),
     "upright": (frozenset({"upright"}), tilt.upright),
     "overTilted": (frozenset({"overTilted"}), tilt.over_tilted),
+    "pastVertical": (frozenset({"pastVertical"}), tilt.past_vertical),
     "contains": (frozenset({"contains"}), containment.contains),
     "poursTo": (frozenset({"poursTo"}), flow.pours_to),
     "flowSpeed": (frozenset({"slowFlowFrom", "fastFlowFrom"}), flow.flow_speed),

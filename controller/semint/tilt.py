@@ -2,7 +2,9 @@
 
 isTilted(src) at ``tilted_deg`` or more (the authors' tilt reference, 45 deg); upright(src) at
 ``upright_deg`` or less (10 deg); overTilted(src) at ``over_tilted_deg`` or more (100 deg, ours:
-the opening turned down, where a pot dumps what is left). All carry the angle in degrees.
+the opening turned down, where a pot dumps what is left); pastVertical(src) at
+``past_vertical_deg`` or more (90 deg, ours: a cuboid's pouring corner then runs downhill to the
+opening). All carry the angle in degrees.
 """
 
 from __future__ import annotations
@@ -32,6 +34,12 @@ def upright(ctx: Context) -> list[Fact]:
     """upright(src); value: tilt angle (deg)."""
     a = tilt_deg(ctx)
     return [Fact("upright", (ctx.src,), a <= ctx.config.upright_deg, a)]
+
+
+def past_vertical(ctx: Context) -> list[Fact]:
+    """pastVertical(src); value: tilt angle (deg)."""
+    a = tilt_deg(ctx)
+    return [Fact("pastVertical", (ctx.src,), a >= ctx.config.past_vertical_deg, a)]
 
 
 def over_tilted(ctx: Context) -> list[Fact]:

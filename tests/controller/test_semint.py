@@ -99,6 +99,13 @@ def test_tilted_and_upright_with_the_angle():
     assert set(lits) == {"-isTilted(cup)", "-upright(cup)"}
 
 
+def test_past_vertical_from_90_degrees():
+    lits = facts(scene(source=cup(R=rot_x(np.radians(85)))), ["pastVertical"])
+    assert lits == {"-pastVertical(cup)": pytest.approx(85.0)}
+    lits = facts(scene(source=cup(R=rot_x(np.radians(92)))), ["pastVertical"])
+    assert lits == {"pastVertical(cup)": pytest.approx(92.0)}
+
+
 def test_over_tilted_from_100_degrees():
     lits = facts(scene(source=cup(R=rot_x(np.radians(95)))), ["overTilted"])
     assert lits == {"-overTilted(cup)": pytest.approx(95.0)}
