@@ -24,10 +24,15 @@ def tilt_deg(ctx: Context) -> float:
     return a  # type: ignore[return-value]
 
 
+def _at_least(ctx: Context, predicate: str, degrees: float) -> list[Fact]:
+    """``predicate(src)`` holding at a tilt of ``degrees`` or more; value: tilt angle (deg)."""
+    a = tilt_deg(ctx)
+    return [Fact(predicate, (ctx.src,), a >= degrees, a)]
+
+
 def tilted(ctx: Context) -> list[Fact]:
     """isTilted(src); value: tilt angle (deg)."""
-    a = tilt_deg(ctx)
-    return [Fact("isTilted", (ctx.src,), a >= ctx.config.tilted_deg, a)]
+    return _at_least(ctx, "isTilted", ctx.config.tilted_deg)
 
 
 def upright(ctx: Context) -> list[Fact]:
@@ -38,11 +43,9 @@ def upright(ctx: Context) -> list[Fact]:
 
 def past_vertical(ctx: Context) -> list[Fact]:
     """pastVertical(src); value: tilt angle (deg)."""
-    a = tilt_deg(ctx)
-    return [Fact("pastVertical", (ctx.src,), a >= ctx.config.past_vertical_deg, a)]
+    return _at_least(ctx, "pastVertical", ctx.config.past_vertical_deg)
 
 
 def over_tilted(ctx: Context) -> list[Fact]:
     """overTilted(src); value: tilt angle (deg)."""
-    a = tilt_deg(ctx)
-    return [Fact("overTilted", (ctx.src,), a >= ctx.config.over_tilted_deg, a)]
+    return _at_least(ctx, "overTilted", ctx.config.over_tilted_deg)

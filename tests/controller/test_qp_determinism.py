@@ -29,7 +29,8 @@ def solve_after_heap_noise(seed: int) -> bytes:
     qp = FullBodyQP(z["weights"])
     rows = TaskRows(A=z["A"], b=z["b"], slack_weight=z["slack_weight"])
     sol = qp.solve([rows], z["lower"], z["upper"])
-    assert sol.status == "PROXQP_SOLVED" and len(kept) >= 0
+    del kept  # held through the solve, so that the heap differs while it runs
+    assert sol.status == "PROXQP_SOLVED"
     return sol.qdot.tobytes()
 
 
