@@ -324,6 +324,8 @@ class _Follower:
         self._measures_at: dict[float, dict[str, float]] = {}
         self._journal = cfg.journal.open("w") if cfg.journal else None
         self._pending: list[Any] = []  # decisions waiting for their facts (journal)
+        #: trace entries whose decision came before its facts, by facts seq (filled on arrival)
+        self._entries_awaiting: dict[int, dict[str, Any]] = {}
 
     def close(self) -> None:
         """Write what is still pending and close the journal, if any."""
@@ -383,6 +385,9 @@ class _Follower:
             }
             while len(self._facts) > 64:  # only the facts of decisions still to come
                 self._facts.pop(next(iter(self._facts)))
+            entry = self._entries_awaiting.pop(f.seq, None)
+            if entry is not None:
+                entry["facts"] = f.facts
             if self._journal is not None:
                 self._flush_journal()
         elif kind == "state":
@@ -429,6 +434,10 @@ class _Follower:
                     "facts": self._facts.get(d.facts_seq, {}).get("facts", {}),
                 }
                 self.decisions.append(entry)
+                if d.facts_seq not in self._facts:  # the decision came first: fill in later
+                    self._entries_awaiting[d.facts_seq] = entry
+                    while len(self._entries_awaiting) > 64:
+                        self._entries_awaiting.pop(next(iter(self._entries_awaiting)))
                 text = f"perform {', '.join(self.perform) or 'nothing'}"
                 self.on_event(
                     TraceEvent(d.t, "decision", text + (f"  [{why}]" if why else ""), entry)

@@ -1,4 +1,4 @@
-"""The run journal: each line carries the sim's measures of the state its facts came from.
+"""The run journal and trace: each line carries the facts and measures of its own state.
 
 Facts, decisions and states reach the launcher by three routes; a journal line must not take
 whatever state happened to arrive last, or two identical runs write different journals.
@@ -62,3 +62,12 @@ def test_journal_lines_take_the_measures_of_their_own_state(tmp_path) -> None:
     assert [x["seq"] for x in lines] == [1, 2]
     assert [x["measures"]["in_destination"] for x in lines] == [2.0, 7.0]
     assert lines[0]["facts"] == {"isTilted(cup)": 0.5}
+
+
+def test_a_trace_entry_gets_its_facts_when_they_come_after_the_decision() -> None:
+    follow = _Follower(RunConfig(task="pour"), lambda event: None)
+    follow.handle("decision", decision(3, 0.1))
+    assert follow.decisions[0]["facts"] == {}
+    follow.handle("facts", facts(3, 0.1))
+    # the report's reasoning graphs skip entries without facts, so this one must be filled in
+    assert follow.decisions[0]["facts"] == {"isTilted(cup)": 0.5}
