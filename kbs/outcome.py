@@ -13,8 +13,9 @@ from kbs.launcher import RunResult
 
 #: The goal each task uses when none is given (particles for pour/drain, cubes for scrape).
 DEFAULT_GOALS = {"pour": 40.0, "drain": 40.0, "scrape": 2.0}
-#: Sim-time budget of a run when none is given (s): draining is slow (the paper stopped at ~3 min).
-DEFAULT_MAX_SIM_S = {"pour": 180.0, "drain": 300.0, "scrape": 180.0}
+#: Sim-time budget of a run when none is given (s). Draining is slow (the paper stopped at ~3
+#: min); draining all 100 past the ball, drain_precise retries for up to 400 s (BENCHMARKS.md).
+DEFAULT_MAX_SIM_S = {"pour": 180.0, "drain": 600.0, "scrape": 180.0}
 
 
 def summarize(task: str, goal: float | None, result: RunResult) -> dict[str, Any]:

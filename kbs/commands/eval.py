@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-sim-s",
         type=float,
-        help="sim-time budget per run (default: pour 180, drain 300, scrape 180)",
+        help="sim-time budget per run (default: pour 180, drain 600, scrape 180)",
     )
     parser.add_argument("--max-wall-s", type=float, default=1800.0, help="wall budget per run")
     parser.add_argument(

@@ -53,7 +53,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-sim-s",
         type=float,
-        help="sim-time budget (s) (default: pour 180, drain 300, scrape 180)",
+        help="sim-time budget (s) (default: pour 180, drain 600, scrape 180)",
     )
     parser.add_argument("--max-wall-s", type=float, default=1800.0, help="wall-time budget (s)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="write the outcome as JSON")
