@@ -383,8 +383,7 @@ class _Follower:
                 "theory": f.theory,
                 "t": f.t,  # the time of the state they were computed from (its measures)
             }
-            while len(self._facts) > 64:  # only the facts of decisions still to come
-                self._facts.pop(next(iter(self._facts)))
+            _keep_newest(self._facts, 64)  # only the facts of decisions still to come
             entry = self._entries_awaiting.pop(f.seq, None)
             if entry is not None:
                 entry["facts"] = f.facts
@@ -396,8 +395,7 @@ class _Follower:
                 return
             self.sim_time, self.measures = st.t, dict(st.measures)
             self._measures_at[st.t] = self.measures
-            while len(self._measures_at) > 256:
-                self._measures_at.pop(next(iter(self._measures_at)))
+            _keep_newest(self._measures_at, 256)
             if self._journal is not None and self._pending:
                 self._flush_journal()
             if not self.series or st.t - self.series[-1][0] >= 0.1:
@@ -436,8 +434,7 @@ class _Follower:
                 self.decisions.append(entry)
                 if d.facts_seq not in self._facts:  # the decision came first: fill in later
                     self._entries_awaiting[d.facts_seq] = entry
-                    while len(self._entries_awaiting) > 64:
-                        self._entries_awaiting.pop(next(iter(self._entries_awaiting)))
+                    _keep_newest(self._entries_awaiting, 64)
                 text = f"perform {', '.join(self.perform) or 'nothing'}"
                 self.on_event(
                     TraceEvent(d.t, "decision", text + (f"  [{why}]" if why else ""), entry)
@@ -453,6 +450,12 @@ class _Follower:
             if s.phase in ("done", "failed"):
                 self.outcome = dict(s.outcome)
                 self.end = (s.phase, s.reason)
+
+
+def _keep_newest(d: dict[Any, Any], n: int) -> None:
+    """Drop a dict's oldest insertions until ``n`` are left (the follower's bounded windows)."""
+    while len(d) > n:
+        d.pop(next(iter(d)))
 
 
 class _Crash(Exception):
