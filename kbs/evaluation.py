@@ -103,9 +103,14 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def save_json(
-    path: Path, task: str, theory: str, records: list[dict[str, Any]], complete: bool = True
+    path: Path,
+    task: str,
+    theory: str,
+    records: list[dict[str, Any]],
+    complete: bool = True,
+    robot: str | None = None,
 ) -> dict:
-    """Write the eval JSON file: task, theory, runs and summary; ``complete`` false meanwhile.
+    """Write the eval JSON file (task, theory, robot, runs, summary); ``complete`` false meanwhile.
 
     Written through a temporary file and renamed, so a reader (or an interrupted eval) never
     finds half a file.
@@ -115,6 +120,7 @@ def save_json(
     doc = {
         "task": task,
         "theory": theory,
+        **({"robot": robot} if robot else {}),
         "complete": complete,
         "runs": records,
         "summary": summary(records),
@@ -123,3 +129,47 @@ def save_json(
     tmp.write_text(json.dumps(doc, indent=2, default=float))
     tmp.replace(path)
     return doc
+
+
+class MergeError(ValueError):
+    """Eval files that do not make one table (another task, theory or robot, a run twice)."""
+
+
+def merge(docs: Sequence[tuple[str, dict[str, Any]]]) -> tuple[dict[str, Any], list[str]]:
+    """One eval document from several ``(name, doc)`` of the same table; also the warnings.
+
+    Long tables are run as several evaluations (a row each, or more runs a row later); their
+    files merge when task, theory and robot agree (a file without ``robot`` agrees with any)
+    and no (goal, friction, seed) appears twice: the same run counted twice would narrow the
+    spread. An incomplete file (an interrupted eval) merges with a warning.
+    """
+    if not docs:
+        raise MergeError("no eval files to merge")
+    first_name, first = docs[0]
+    robot = next((d["robot"] for _, d in docs if d.get("robot")), None)
+    records: list[dict[str, Any]] = []
+    seen: dict[tuple[Any, Any, Any], str] = {}
+    warnings: list[str] = []
+    for name, doc in docs:
+        for key in ("task", "theory"):
+            if doc.get(key) != first.get(key):
+                raise MergeError(
+                    f"{name}: {key} {doc.get(key)!r}, but {first_name} has {first.get(key)!r}"
+                )
+        if doc.get("robot") and doc["robot"] != robot:
+            raise MergeError(f"{name}: robot {doc['robot']!r}, but another file has {robot!r}")
+        if not doc.get("complete", True):
+            warnings.append(f"{name}: incomplete (an interrupted eval), {len(doc['runs'])} runs")
+        for r in doc["runs"]:
+            key = (r["goal"], r["friction"], r["seed"])
+            if key in seen:
+                raise MergeError(
+                    f"{name}: goal {r['goal']:g} friction {r['friction']} seed {r['seed']} "
+                    f"is already in {seen[key]}"
+                )
+            seen[key] = name
+            records.append(r)
+    records.sort(key=lambda r: (r["goal"], r["friction"] or 0.0, r["seed"]))
+    out = {"task": first["task"], "theory": first["theory"], **({"robot": robot} if robot else {})}
+    out.update(complete=not warnings, runs=records, summary=summary(records))
+    return out, warnings

@@ -39,7 +39,14 @@ def _f(x: float | None, digits: int = 1) -> str:
 
 
 def write_table(path: Path, task: str, theory: str, rows: Sequence[dict[str, Any]]) -> str:
-    """Markdown table of our rows beside the paper's; returns the text."""
+    """Write :func:`format_table` to ``path``; returns the text."""
+    text = format_table(task, theory, rows)
+    path.write_text(text)
+    return text
+
+
+def format_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -> str:
+    """Markdown table of our rows beside the paper's."""
     head = (
         f"### {task}, theory `{theory}`\n\n"
         "| goal | friction | n | goal error (ours) | spilled (ours) | success | duration [s] "
@@ -57,9 +64,7 @@ def write_table(path: Path, task: str, theory: str, rows: Sequence[dict[str, Any
             f"| {_f(r['spilled_mean'])} ± {_f(r['spilled_std'])} "
             f"| {r['success_rate'] * 100:.0f} % | {_f(r['duration_mean_s'])} | {pe} | {ps} |"
         )
-    text = head + "\n".join(lines) + "\n"
-    path.write_text(text)
-    return text
+    return head + "\n".join(lines) + "\n"
 
 
 def write_csv(path: Path, records: Sequence[dict[str, Any]]) -> None:
@@ -69,6 +74,28 @@ def write_csv(path: Path, records: Sequence[dict[str, Any]]) -> None:
         w.writeheader()
         for r in records:
             w.writerow(r)
+
+
+def write_summary(
+    folder: Path, task: str, theory: str, records: Sequence[dict[str, Any]], rows: Sequence[dict]
+) -> str:
+    """The parts of a report folder that need only the runs: table.md, runs.csv, rows.png."""
+    folder.mkdir(parents=True, exist_ok=True)
+    text = write_table(folder / "table.md", task, theory, rows)
+    write_csv(folder / "runs.csv", records)
+    plot_rows(folder / "rows.png", task, rows)
+    return text
+
+
+def row_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """One line per row for the terminal: n, goal error and spill as mean ± std, success."""
+    return [
+        f"goal {r['goal']:g} friction {r['friction']}: n={r['n']} "
+        f"error {r['goal_error_mean']:+.1f} ± {r['goal_error_std']:.1f}, "
+        f"spilled {r['spilled_mean']:.1f} ± {r['spilled_std']:.1f}, "
+        f"success {r['success_rate'] * 100:.0f} %"
+        for r in rows
+    ]
 
 
 def plot_fill(path: Path, result: RunResult, goal: float, title: str) -> None:

@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from kbs.evaluation import plan, run_episodes, save_json, summary
     from kbs.launcher import RunConfig
     from kbs.outcome import DEFAULT_MAX_SIM_S
-    from kbs.report import plot_fill, plot_rows, write_csv, write_graphs, write_table
+    from kbs.report import plot_fill, row_lines, write_graphs, write_summary
 
     theory = args.theory or args.task
     episodes = plan(args.task, args.goal or [None], args.friction or [None], args.runs, args.seed)
@@ -85,19 +85,16 @@ def run(args: argparse.Namespace) -> int:
             finished.append(rec)
             if args.json:  # what has finished survives an interrupted eval
                 order = sorted(finished, key=lambda r: r["seed"])
-                save_json(args.json, args.task, theory, order, complete=False)
+                save_json(args.json, args.task, theory, order, complete=False, robot=args.robot)
 
     pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done)
     bar.close()
     records = [rec for rec, _ in pairs]
     rows = summary(records)
     if args.json:
-        save_json(args.json, args.task, theory, records)
+        save_json(args.json, args.task, theory, records, robot=args.robot)
     if args.report:
-        args.report.mkdir(parents=True, exist_ok=True)
-        print(write_table(args.report / "table.md", args.task, theory, rows))
-        write_csv(args.report / "runs.csv", records)
-        plot_rows(args.report / "rows.png", args.task, rows)
+        print(write_summary(args.report, args.task, theory, records, rows))
         rec0, res0 = pairs[0]
         plot_fill(
             args.report / "fill.png",
@@ -107,11 +104,5 @@ def run(args: argparse.Namespace) -> int:
         )
         if args.task in ("pour", "drain"):
             write_graphs(args.report, args.theories, theory, res0.decisions)
-    for r in rows:
-        print(
-            f"goal {r['goal']:g} friction {r['friction']}: n={r['n']} "
-            f"error {r['goal_error_mean']:+.1f} ± {r['goal_error_std']:.1f}, "
-            f"spilled {r['spilled_mean']:.1f} ± {r['spilled_std']:.1f}, "
-            f"success {r['success_rate'] * 100:.0f} %"
-        )
+    print("\n".join(row_lines(rows)))
     return 0 if all(r["success"] for r in records) else 1
