@@ -53,19 +53,63 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write runs and summary (rewritten as each run ends, complete: false until the last)",
     )
     parser.add_argument("--report", type=Path, metavar="DIR", help="write the report folder")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the runs already in --json FILE (an interrupted eval) and run only the rest",
+    )
+
+
+def _resumed(args: argparse.Namespace, theory: str, planned: set[tuple]) -> list[dict]:
+    """The runs of an earlier, interrupted eval of this same command, from its --json file."""
+    import json
+
+    from kbs.evaluation import merge
+
+    if not args.json.exists():
+        return []
+    doc = json.loads(args.json.read_text())
+    this = {"task": args.task, "theory": theory, "robot": args.robot, "runs": []}
+    merge([(str(args.json), doc), ("this eval", this)])  # raises when it is another table
+    extra = [r for r in doc["runs"] if (r["goal"], r["friction"], r["seed"]) not in planned]
+    if extra:
+        r = extra[0]
+        raise ValueError(
+            f"{args.json} has runs this command does not plan (goal {r['goal']:g}, friction "
+            f"{r['friction']}, seed {r['seed']}); use another --json file and `kbs tabulate`"
+        )
+    return list(doc["runs"])
 
 
 def run(args: argparse.Namespace) -> int:
     """Run every episode; exit 0 when every run succeeded."""
     from tqdm import tqdm
 
-    from kbs.evaluation import plan, run_episodes, save_json, summary
+    from kbs.evaluation import Episode, plan, run_episodes, save_json, summary
     from kbs.launcher import RunConfig
-    from kbs.outcome import DEFAULT_MAX_SIM_S
+    from kbs.outcome import DEFAULT_GOALS, DEFAULT_MAX_SIM_S
     from kbs.report import plot_fill, row_lines, write_graphs, write_summary
 
     theory = args.theory or args.task
     episodes = plan(args.task, args.goal or [None], args.friction or [None], args.runs, args.seed)
+    finished: list[dict] = []
+    if args.resume:
+        if not args.json:
+            print("kbs eval: --resume needs --json FILE (the interrupted eval)", file=sys.stderr)
+            return 2
+
+        def key(ep: Episode) -> tuple:
+            goal = float(ep.goal if ep.goal is not None else DEFAULT_GOALS[args.task])
+            return (goal, ep.friction, ep.seed)
+
+        try:
+            finished = _resumed(args, theory, {key(ep) for ep in episodes})
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"kbs eval: cannot resume: {exc}", file=sys.stderr)
+            return 2
+        have = {(r["goal"], r["friction"], r["seed"]) for r in finished}
+        episodes = [ep for ep in episodes if key(ep) not in have]
+        print(f"resuming: {len(finished)} runs kept, {len(episodes)} to run", file=sys.stderr)
     base = RunConfig(
         task=args.task,
         robot=args.robot,
@@ -75,7 +119,6 @@ def run(args: argparse.Namespace) -> int:
         max_wall_s=args.max_wall_s,
     )
     bar = tqdm(total=len(episodes), desc=f"eval {args.task}", unit="run", file=sys.stderr)
-    finished: list[dict] = []
     lock = threading.Lock()
 
     def done(rec: dict) -> None:
@@ -89,12 +132,13 @@ def run(args: argparse.Namespace) -> int:
 
     pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done)
     bar.close()
-    records = [rec for rec, _ in pairs]
+    records = sorted(finished, key=lambda r: r["seed"])  # the resumed runs and this eval's
     rows = summary(records)
     if args.json:
         save_json(args.json, args.task, theory, records, robot=args.robot)
     if args.report:
         print(write_summary(args.report, args.task, theory, records, rows))
+    if args.report and pairs:  # the fill plot and the graphs need a live run
         rec0, res0 = pairs[0]
         plot_fill(
             args.report / "fill.png",

@@ -108,3 +108,48 @@ def test_a_file_that_is_not_an_eval_is_named(
     bad.write_text("[1, 2]")
     assert main(["tabulate", str(bad)]) == 2
     assert "not an eval file" in capsys.readouterr().err
+
+
+def test_eval_resume_runs_only_what_the_interrupted_eval_left(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import kbs.evaluation
+
+    asked: list[int] = []
+
+    def fake_run_episodes(episodes, base, jobs=1, on_done=None):  # noqa: ANN001, ANN202
+        out = []
+        for ep in episodes:
+            asked.append(ep.seed)
+            rec = _run(ep.goal, ep.friction, ep.seed, 0)
+            on_done(rec)
+            out.append((rec, None))
+        return out
+
+    monkeypatch.setattr(kbs.evaluation, "run_episodes", fake_run_episodes)
+    out = tmp_path / "e.json"
+    save_json(out, "pour", "pour", [_run(10, 1, 6, 2)], complete=False, robot="pr2")
+    cmd = ["eval", "pour", "--goal", "10", "--friction", "1", "--runs", "3", "--seed", "5"]
+    assert main([*cmd, "--json", str(out), "--resume"]) == 0
+    assert asked == [5, 7]  # seed 6 was done
+    doc = json.loads(out.read_text())
+    assert doc["complete"] is True and [r["seed"] for r in doc["runs"]] == [5, 6, 7]
+    assert doc["summary"][0]["n"] == 3 and doc["summary"][0]["goal_error_mean"] == pytest.approx(
+        2 / 3
+    )
+    assert "1 runs kept, 2 to run" in capsys.readouterr().err
+
+
+def test_eval_resume_refuses_another_command_s_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "e.json"
+    cmd = ["eval", "pour", "--goal", "10", "--friction", "1", "--runs", "3", "--seed", "5"]
+    save_json(out, "pour", "pour_precise", [_run(10, 1, 6, 2)], complete=False)
+    assert main([*cmd, "--json", str(out), "--resume"]) == 2
+    assert "theory" in capsys.readouterr().err
+    save_json(out, "pour", "pour", [_run(10, 1, 60, 2)], complete=False)
+    assert main([*cmd, "--json", str(out), "--resume"]) == 2
+    assert "does not plan" in capsys.readouterr().err
+    assert main([*cmd, "--resume"]) == 2
+    assert "--json" in capsys.readouterr().err
