@@ -135,18 +135,21 @@ class MergeError(ValueError):
     """Eval files that do not make one table (another task, theory or robot, a run twice)."""
 
 
-def merge(docs: Sequence[tuple[str, dict[str, Any]]]) -> tuple[dict[str, Any], list[str]]:
+def merge(
+    docs: Sequence[tuple[str, dict[str, Any]]], robot: str | None = None
+) -> tuple[dict[str, Any], list[str]]:
     """One eval document from several ``(name, doc)`` of the same table; also the warnings.
 
     Long tables are run as several evaluations (a row each, or more runs a row later); their
     files merge when task, theory and robot agree (a file without ``robot`` agrees with any)
     and no (goal, friction, seed) appears twice: the same run counted twice would narrow the
-    spread. An incomplete file (an interrupted eval) merges with a warning.
+    spread. An incomplete file (an interrupted eval) merges with a warning. ``robot`` names the
+    robot of files written before evals recorded it (and must agree with those that do).
     """
     if not docs:
         raise MergeError("no eval files to merge")
     first_name, first = docs[0]
-    robot = next((d["robot"] for _, d in docs if d.get("robot")), None)
+    robot = robot or next((d["robot"] for _, d in docs if d.get("robot")), None)
     records: list[dict[str, Any]] = []
     seen: dict[tuple[Any, Any, Any], str] = {}
     warnings: list[str] = []

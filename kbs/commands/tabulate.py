@@ -24,6 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", type=Path, nargs="+", metavar="FILE", help="eval JSON files")
     parser.add_argument("--json", type=Path, metavar="FILE", help="write the merged runs")
     parser.add_argument("--report", type=Path, metavar="DIR", help="write table, CSV, row plot")
+    parser.add_argument(
+        "--robot", help="the robot, for files written before evals recorded it (pr2, tiago)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
             return 2
         docs.append((str(path), doc))
     try:
-        merged, warnings = merge(docs)
+        merged, warnings = merge(docs, robot=args.robot)
     except (MergeError, KeyError) as exc:
         print(f"kbs tabulate: {exc}", file=sys.stderr)
         return 2

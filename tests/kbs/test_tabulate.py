@@ -87,6 +87,15 @@ def test_files_of_another_table_are_refused(
     assert word in capsys.readouterr().err
 
 
+def test_files_without_a_robot_take_the_one_given(tmp_path: Path) -> None:
+    _, b = _files(tmp_path)  # b names no robot
+    out = tmp_path / "m.json"
+    assert main(["tabulate", str(b), "--robot", "pr2", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["robot"] == "pr2"
+    a, _ = _files(tmp_path)  # a names the TIAGo
+    assert main(["tabulate", str(a), str(b), "--robot", "pr2"]) == 2
+
+
 def test_an_interrupted_eval_merges_with_a_warning(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
