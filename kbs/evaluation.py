@@ -102,6 +102,19 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def run_key(record: dict[str, Any]) -> tuple[Any, Any, Any]:
+    """What names a run within a table: (goal, friction, seed)."""
+    return (record["goal"], record["friction"], record["seed"])
+
+
+def eval_doc(
+    task: str, theory: str, robot: str | None, records: list[dict[str, Any]], complete: bool
+) -> dict[str, Any]:
+    """The eval JSON document: task, theory, robot (when known), complete, runs, summary."""
+    head = {"task": task, "theory": theory, **({"robot": robot} if robot else {})}
+    return {**head, "complete": complete, "runs": records, "summary": summary(records)}
+
+
 def save_json(
     path: Path,
     task: str,
@@ -117,14 +130,7 @@ def save_json(
     """
     import json
 
-    doc = {
-        "task": task,
-        "theory": theory,
-        **({"robot": robot} if robot else {}),
-        "complete": complete,
-        "runs": records,
-        "summary": summary(records),
-    }
+    doc = eval_doc(task, theory, robot, records, complete)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2, default=float))
     tmp.replace(path)
@@ -164,7 +170,7 @@ def merge(
         if not doc.get("complete", True):
             warnings.append(f"{name}: incomplete (an interrupted eval), {len(doc['runs'])} runs")
         for r in doc["runs"]:
-            key = (r["goal"], r["friction"], r["seed"])
+            key = run_key(r)
             if key in seen:
                 raise MergeError(
                     f"{name}: goal {r['goal']:g} friction {r['friction']} seed {r['seed']} "
@@ -173,6 +179,4 @@ def merge(
             seen[key] = name
             records.append(r)
     records.sort(key=lambda r: (r["goal"], r["friction"] or 0.0, r["seed"]))
-    out = {"task": first["task"], "theory": first["theory"], **({"robot": robot} if robot else {})}
-    out.update(complete=not warnings, runs=records, summary=summary(records))
-    return out, warnings
+    return eval_doc(first["task"], first["theory"], robot, records, not warnings), warnings

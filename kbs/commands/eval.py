@@ -64,14 +64,14 @@ def _resumed(args: argparse.Namespace, theory: str, planned: set[tuple]) -> list
     """The runs of an earlier, interrupted eval of this same command, from its --json file."""
     import json
 
-    from kbs.evaluation import merge
+    from kbs.evaluation import merge, run_key
 
     if not args.json.exists():
         return []
     doc = json.loads(args.json.read_text())
     this = {"task": args.task, "theory": theory, "robot": args.robot, "runs": []}
     merge([(str(args.json), doc), ("this eval", this)])  # raises when it is another table
-    extra = [r for r in doc["runs"] if (r["goal"], r["friction"], r["seed"]) not in planned]
+    extra = [r for r in doc["runs"] if run_key(r) not in planned]
     if extra:
         r = extra[0]
         raise ValueError(
@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     """Run every episode; exit 0 when every run succeeded."""
     from tqdm import tqdm
 
-    from kbs.evaluation import Episode, plan, run_episodes, save_json, summary
+    from kbs.evaluation import Episode, plan, run_episodes, run_key, save_json, summary
     from kbs.launcher import RunConfig
     from kbs.outcome import DEFAULT_GOALS, DEFAULT_MAX_SIM_S
     from kbs.report import plot_fill, row_lines, write_graphs, write_summary
@@ -99,15 +99,16 @@ def run(args: argparse.Namespace) -> int:
             return 2
 
         def key(ep: Episode) -> tuple:
+            """The run_key its record will have (the task's default goal when none is given)."""
             goal = float(ep.goal if ep.goal is not None else DEFAULT_GOALS[args.task])
-            return (goal, ep.friction, ep.seed)
+            return run_key({"goal": goal, "friction": ep.friction, "seed": ep.seed})
 
         try:
             finished = _resumed(args, theory, {key(ep) for ep in episodes})
         except (OSError, ValueError, KeyError) as exc:
             print(f"kbs eval: cannot resume: {exc}", file=sys.stderr)
             return 2
-        have = {(r["goal"], r["friction"], r["seed"]) for r in finished}
+        have = {run_key(r) for r in finished}
         episodes = [ep for ep in episodes if key(ep) not in have]
         print(f"resuming: {len(finished)} runs kept, {len(episodes)} to run", file=sys.stderr)
     base = RunConfig(
