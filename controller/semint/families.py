@@ -44,6 +44,7 @@ FAMILIES: dict[str, tuple[frozenset[str], Family]] = {
     "flowSpeed": (frozenset({"slowFlowFrom", "fastFlowFrom"}), flow.flow_speed),
     "spilling": (frozenset({"isSpilling"}), flow.spilling),
     "movesUp": (frozenset({"movesUpIn"}), flow.moves_up),
+    "flowedRecently": (frozenset({"flowedRecently"}), flow.flowed_recently),
     "goal": (frozenset({"goalReached"}), goal.goal_reached),
     "almostGoal": (frozenset({"almostGoalReached"}), goal.almost_goal_reached),
     "fewLeft": (frozenset({"fewLeft"}), goal.few_left),

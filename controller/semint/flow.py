@@ -7,7 +7,9 @@ the *rate* its mean over ``flow_window`` cycles (the authors' 3).
 - slowFlowFrom / fastFlowFrom(src,dest): pouring and rate below / above 10 per cycle;
 - isSpilling(substance): more than 20 % of all points newly spilled in this cycle (a burst), or,
   if configured (``spilling_cycles``), new spills in that many of the last 10 cycles (a trickle);
-- movesUpIn(substance,dest): more points in the destination than in the previous cycle.
+- movesUpIn(substance,dest): more points in the destination than in the previous cycle;
+- flowedRecently(src,dest): points left the source in one of the last ``flowed_recently_cycles``
+  cycles, this one included (the gaps between the pulses of a trickle, drain_precise's dp_k).
 """
 
 from __future__ import annotations
@@ -58,3 +60,16 @@ def moves_up(ctx: Context) -> list[Fact]:
     prev = ctx.previous
     delta = ctx.counts.in_destination - prev.in_destination if prev else 0
     return [Fact("movesUpIn", (ctx.scene.substance, ctx.dest), delta > 0, delta)]
+
+
+def flowed_recently(ctx: Context) -> list[Fact]:
+    """flowedRecently(src,dest); value: cycles since points last left it (the window if longer).
+
+    A trickle near the goal comes in pulses with a cycle or two of nothing between them; this is
+    the memory that tells such a gap from a flow that has stopped at this angle.
+    """
+    window = max(1, ctx.config.flowed_recently_cycles)
+    past = list(ctx.memory.outflow)[-(window - 1) :] if window > 1 else []
+    series = [*past, ctx.outflow]
+    since = next((i for i, n in enumerate(reversed(series)) if n > 0), window)
+    return [Fact("flowedRecently", (ctx.src, ctx.dest), since < window, since)]

@@ -119,12 +119,13 @@ def test_contains_counts():
     assert lits["contains(cup,particles)"] == 12 and lits["-contains(bowl,particles)"] == 0
 
 
-def pour_cycles(counts_per_cycle, tilt_deg=60.0, spilled_per_cycle=0, total=140, config=None):
+def pour_cycles(
+    counts_per_cycle, tilt_deg=60.0, spilled_per_cycle=0, total=140, config=None, extra=()
+):
     """Run SEMINT over cycles in which ``k`` particles move from the cup to the bowl."""
     src, dst = cup((0, 0, 0.3), rot_x(np.radians(tilt_deg))), bowl()
-    interp = Interpreter(
-        config, always=["poursTo", "slowFlowFrom", "fastFlowFrom", "isSpilling", "movesUpIn"]
-    )
+    flow = ["poursTo", "slowFlowFrom", "fastFlowFrom", "isSpilling", "movesUpIn", *extra]
+    interp = Interpreter(config, always=flow)
     in_src, in_dst, spilled = total, 0, 0
     out = []
     for k in counts_per_cycle:
@@ -155,6 +156,19 @@ def test_pours_to_and_flow_speed():
 def test_no_pouring_while_upright():
     cycles = pour_cycles([0, 5], tilt_deg=0.0)
     assert "-poursTo(cup,bowl)" in cycles[1] and "slowFlowFrom(cup,bowl)" not in cycles[1]
+
+
+def test_flowed_recently_holds_through_the_gaps_of_a_trickle():
+    short = SemintConfig().with_overrides({"flowed_recently_cycles": 3})
+    cycles = pour_cycles([0, 1, 0, 0, 0, 2, 0], config=short, extra=["flowedRecently"])
+    held = [c.get("flowedRecently(cup,bowl)") for c in cycles]
+    assert "-flowedRecently(cup,bowl)" in cycles[0]  # nothing has flowed yet
+    assert held[1:4] == [0, 1, 2]  # cycles since the last outflow, within the window
+    assert cycles[4]["-flowedRecently(cup,bowl)"] == 3  # three quiet cycles: it has stopped
+    assert held[5:] == [0, 1]
+    default = pour_cycles([0, 1] + [0] * 10, extra=["flowedRecently"])  # 10 cycles, 1 s
+    assert default[10]["flowedRecently(cup,bowl)"] == 9
+    assert "-flowedRecently(cup,bowl)" in default[11]
 
 
 def test_spilling_over_twenty_percent_in_one_cycle():
