@@ -9,7 +9,8 @@ the *rate* its mean over ``flow_window`` cycles (the authors' 3).
   if configured (``spilling_cycles``), new spills in that many of the last 10 cycles (a trickle);
 - movesUpIn(substance,dest): more points in the destination than in the previous cycle;
 - flowedRecently(src,dest): points left the source in one of the last ``flowed_recently_cycles``
-  cycles, this one included (the gaps between the pulses of a trickle, drain_precise's dp_k).
+  cycles, this one included (tells the gaps between the pulses of a trickle from a flow that
+  has stopped; asked by no shipped theory, see drain_precise.dfl's tried-and-dropped dp_k).
 """
 
 from __future__ import annotations
