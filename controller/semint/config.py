@@ -37,7 +37,8 @@ class SemintConfig:
     pours_requires_tilt: bool = True
     #: Flow rate = mean outflow over this many reasoning cycles, authors' 3.
     flow_window: int = 3
-    #: flowedRecently: points left the source in one of this many last cycles (1 s at 10 Hz), ours.
+    #: flowedRecently: points left the source in one of this many last cycles (1 s at 10 Hz), ours;
+    #: at most 33 (SEMINT remembers the outflow of the last 32 cycles).
     flowed_recently_cycles: int = 10
     #: slowFlowFrom: rate below this (particles per cycle), authors' 10.
     slow_flow_below: float = 10.0
