@@ -77,11 +77,15 @@ class Context:
             self._outflow = max(0, out - prev.out_of_source) if prev else 0
         return self._outflow
 
+    def recent_outflow(self, cycles: int) -> list[int]:
+        """Outflow of the last ``cycles`` cycles (at least 1), oldest first, this one last."""
+        past = list(self.memory.outflow)[-(cycles - 1) :] if cycles > 1 else []
+        return [*past, self.outflow]
+
     @property
     def flow_rate(self) -> float:
         """Mean outflow per cycle over the last ``flow_window`` cycles, this one included."""
-        w = max(1, self.config.flow_window)
-        recent = [*list(self.memory.outflow)[-(w - 1) :], self.outflow] if w > 1 else [self.outflow]
+        recent = self.recent_outflow(max(1, self.config.flow_window))
         return sum(recent) / len(recent)
 
     @cached_property

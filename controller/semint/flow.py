@@ -70,7 +70,6 @@ def flowed_recently(ctx: Context) -> list[Fact]:
     the memory that tells such a gap from a flow that has stopped at this angle.
     """
     window = max(1, ctx.config.flowed_recently_cycles)
-    past = list(ctx.memory.outflow)[-(window - 1) :] if window > 1 else []
-    series = [*past, ctx.outflow]
+    series = ctx.recent_outflow(window)
     since = next((i for i, n in enumerate(reversed(series)) if n > 0), window)
     return [Fact("flowedRecently", (ctx.src, ctx.dest), since < window, since)]
