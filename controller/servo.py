@@ -45,7 +45,6 @@ class TickResult:
     twists: dict[str, np.ndarray]
     unknown: list[str]
     status: str
-    slack_norm: float
     active: dict[str, list[str]] = field(default_factory=dict)
 
 
@@ -180,7 +179,6 @@ class Servo:
             twists=twists,
             unknown=unknown,
             status=sol.status,
-            slack_norm=float(np.linalg.norm(sol.slack)),
             active=active,
         )
 

@@ -109,7 +109,7 @@ def _check(value: Any, hint: Any, field: str) -> Any:
             raise ProtocolError("bad_field", f"{field}: expected a list")
         return [_check(v, item, f"{field}[{i}]") for i, v in enumerate(value)]
     if origin is dict:
-        key_t, val_t = typing.get_args(hint) or (str, Any)
+        _, val_t = typing.get_args(hint) or (str, Any)  # every map of the protocol has str keys
         if not isinstance(value, dict):
             raise ProtocolError("bad_field", f"{field}: expected a map")
         out = {}

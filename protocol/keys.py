@@ -85,8 +85,3 @@ def alive(role: str, ident: str) -> str:
 def alive_any(role: str) -> str:
     """Key expression matching every liveliness token of a role."""
     return f"{ROOT}/alive/{check_name(role, 'role')}/*"
-
-
-def last_chunk(key: str) -> str:
-    """The last chunk of a key expression (the theory name of ``kbs/reasoner/infer/pour``)."""
-    return str(key).rsplit("/", 1)[-1]
