@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from kbs.launcher import Launcher, RunConfig, RunResult
-from kbs.outcome import summarize
+from kbs.outcome import DEFAULT_TOLERANCE, judge, summarize
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,6 +137,13 @@ def save_json(
     return doc
 
 
+def rejudged(task: str, record: dict[str, Any]) -> dict[str, Any]:
+    """A copy of a run's record with its tolerance stated and its success judged anew."""
+    rec = {**record, "tolerance": float(record.get("tolerance", DEFAULT_TOLERANCE[task]))}
+    rec["success"] = judge(task, rec)
+    return rec
+
+
 class MergeError(ValueError):
     """Eval files that do not make one table (another task, theory or robot, a run twice)."""
 
@@ -150,7 +157,9 @@ def merge(
     files merge when task, theory and robot agree (a file without ``robot`` agrees with any)
     and no (goal, friction, seed) appears twice: the same run counted twice would narrow the
     spread. An incomplete file (an interrupted eval) merges with a warning. ``robot`` names the
-    robot of files written before evals recorded it (and must agree with those that do).
+    robot of files written before evals recorded it (and must agree with those that do). Every
+    run is judged again with :func:`kbs.outcome.judge`, so a merged table counts success by the
+    current definition (a run without a ``tolerance`` gets the task's default).
     """
     if not docs:
         raise MergeError("no eval files to merge")
@@ -177,6 +186,6 @@ def merge(
                     f"is already in {seen[key]}"
                 )
             seen[key] = name
-            records.append(r)
+            records.append(rejudged(first["task"], r))
     records.sort(key=lambda r: (r["goal"], r["friction"] or 0.0, r["seed"]))
     return eval_doc(first["task"], first["theory"], robot, records, not warnings), warnings

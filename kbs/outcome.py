@@ -1,8 +1,10 @@
 """The outcome of one closed-loop run, from the sim's ground-truth measures (never from SEMINT).
 
 Pour and drain count particles in the destination against the goal; scrape counts cubes in the
-bowl. ``success`` means the controller reported the task done within the budgets, nothing leaked
-through a wall and (draining) the retained ball is still in the pot.
+bowl. ``success`` (:func:`judge`) means the controller reported the task done within the budgets,
+the goal was reached (at least the goal minus the run's ``tolerance``: 2 particles for pour and
+drain, none for scrape), nothing leaked through a wall and (draining) the retained ball is still
+in the pot. Overshoot is no failure: it stays in the goal error.
 """
 
 from __future__ import annotations
@@ -16,6 +18,27 @@ DEFAULT_GOALS = {"pour": 40.0, "drain": 40.0, "scrape": 2.0}
 #: Sim-time budget of a run when none is given (s). Draining is slow (the paper stopped at ~3
 #: min); draining all 100 past the ball, drain_precise retries for up to 400 s (BENCHMARKS.md).
 DEFAULT_MAX_SIM_S = {"pour": 180.0, "drain": 600.0, "scrape": 180.0}
+#: How far under the goal a run may end and still have reached it (particles; cubes for scrape).
+#: Two particles: the paper's drain stops with fewer than 6 left, and a pour's last particles
+#: arrive in pulses of one or two, so "reached" must allow one pulse short.
+DEFAULT_TOLERANCE = {"pour": 2.0, "drain": 2.0, "scrape": 0.0}
+
+
+def judge(task: str, rec: dict[str, Any]) -> bool:
+    """Whether a run's record is a success under the definition above (its own ``tolerance``).
+
+    Records written before runs stated a tolerance are judged with the task's default, so old
+    evaluations can be re-tabulated with this definition without rerunning an episode.
+    """
+    tolerance = float(rec.get("tolerance", DEFAULT_TOLERANCE[task]))
+    ok = (
+        rec["ended"] == "done"
+        and float(rec["poured"]) >= float(rec["goal"]) - tolerance
+        and not rec.get("leaked")
+    )
+    if task == "drain":
+        ok = ok and rec.get("ball_retained") == 1.0
+    return bool(ok)
 
 
 def summarize(task: str, goal: float | None, result: RunResult) -> dict[str, Any]:
@@ -28,15 +51,11 @@ def summarize(task: str, goal: float | None, result: RunResult) -> dict[str, Any
     else:
         poured = m.get("in_destination", 0.0)
         spilled = m.get("spilled", 0.0)
-    success = result.ended == "done" and m.get("leaked", 0.0) == 0
-    if task == "drain":
-        success = success and m.get("ball_retained", 0.0) == 1.0
-    if task == "scrape":
-        success = success and poured >= goal
-    return {
+    rec: dict[str, Any] = {
         "ended": result.ended,
-        "success": bool(success),
+        "success": False,
         "goal": goal,
+        "tolerance": DEFAULT_TOLERANCE[task],
         "poured": poured,
         "goal_error": poured - goal,
         "spilled": spilled,
@@ -48,6 +67,8 @@ def summarize(task: str, goal: float | None, result: RunResult) -> dict[str, Any
         "wall_s": round(result.wall_s, 2),
         "message": result.message,
     }
+    rec["success"] = judge(task, rec)
+    return rec
 
 
 def format_outcome(task: str, rec: dict[str, Any]) -> str:
@@ -61,6 +82,12 @@ def format_outcome(task: str, rec: dict[str, Any]) -> str:
     ]
     if rec.get("ball_retained") is not None:
         lines.append(f"  retained ball {'kept' if rec['ball_retained'] else 'LOST'}")
+    short = float(rec["goal"]) - float(rec.get("tolerance", DEFAULT_TOLERANCE[task]))
+    if rec["ended"] == "done" and float(rec["poured"]) < short:
+        lines.append(
+            f"  goal not reached: at least {short:g} {unit} needed "
+            f"(the goal less a tolerance of {rec.get('tolerance', DEFAULT_TOLERANCE[task]):g})"
+        )
     if rec.get("leaked"):
         lines.append(f"  {rec['leaked']:g} bodies leaked through walls (a physics failure)")
     if rec["message"] and rec["ended"] not in ("done",):

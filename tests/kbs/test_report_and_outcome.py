@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from kbs.evaluation import plan, save_json, summary
+from kbs.evaluation import merge, plan, save_json, summary
 from kbs.launcher import RunResult
-from kbs.outcome import summarize
+from kbs.outcome import format_outcome, summarize
 from kbs.report import stage_decisions, write_graphs, write_table
 
 
@@ -33,6 +33,32 @@ def test_outcome_counts_from_the_sims_measures() -> None:
     ]
     scrape = summarize("scrape", 2, _result("done", cubes_in_bowl=1, cubes_dropped=0))
     assert scrape["goal_error"] == -1 and not scrape["success"]
+
+
+def test_success_needs_the_goal_reached_within_the_stated_tolerance() -> None:
+    # A theory that concludes nothing "finishes" at once: done, but nothing poured (issue 19).
+    empty = summarize("pour", 40, _result("done", in_destination=0, spilled=0, leaked=0))
+    assert empty["ended"] == "done" and not empty["success"] and empty["tolerance"] == 2
+    assert "goal not reached: at least 38 particles needed" in format_outcome("pour", empty)
+    assert summarize("pour", 40, _result("done", in_destination=38))["success"]
+    assert not summarize("pour", 40, _result("done", in_destination=37))["success"]
+    kept = {"ball_retained": 1.0}
+    assert summarize("drain", 100, _result("done", in_destination=98, **kept))["success"]
+    assert not summarize("drain", 100, _result("done", in_destination=95, **kept))["success"]
+    assert summarize("scrape", 2, _result("done", cubes_in_bowl=2))["tolerance"] == 0
+
+
+def test_merged_runs_are_judged_by_the_current_definition() -> None:
+    old = {"goal": 100.0, "friction": None, "seed": 1, "ended": "done", "success": True}
+    old.update(spilled=0.0, duration_s=200.0)
+    doc = {"task": "drain", "theory": "drain", "complete": True}
+    runs = [
+        {**old, "poured": 95.0, "goal_error": -5.0, "ball_retained": 1.0},
+        {**old, "seed": 2, "poured": 99.0, "goal_error": -1.0, "ball_retained": 1.0},
+    ]
+    merged, _ = merge([("a.json", {**doc, "runs": runs})])
+    assert [(r["success"], r["tolerance"]) for r in merged["runs"]] == [(False, 2.0), (True, 2.0)]
+    assert merged["summary"][0]["success_rate"] == 0.5
 
 
 def test_plan_gives_every_run_its_own_seed_and_summary_groups_rows() -> None:
