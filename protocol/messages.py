@@ -15,6 +15,33 @@ import numpy as np
 from protocol.codec import Message, ProtocolError
 
 _MAX_FACTS = 10_000
+#: Largest sequence number accepted: 2**53, the largest integer every peer's float can hold, so
+#: a forged ``seq`` of 2**63 is refused on the wire instead of winning every later comparison.
+MAX_SEQ = 2**53
+#: Largest sim time accepted (s): about 31 years, far above any run, and finite.
+MAX_TIME = 1e9
+
+
+def _clock(schema: str, t: float, **seqs: int) -> None:
+    """Refuse a negative or absurd sim time and sequence numbers outside ``0..MAX_SEQ``."""
+    if not 0.0 <= t <= MAX_TIME:
+        raise ProtocolError("bad_field", f"{schema}.t: sim time must be in [0, {MAX_TIME:g}] s")
+    for name, value in seqs.items():
+        if not 0 <= value <= MAX_SEQ:
+            raise ProtocolError("bad_field", f"{schema}.{name}: must be in [0, 2**53]")
+
+
+def _joints(schema: str, names: list[str], *arrays: tuple[str, np.ndarray]) -> None:
+    """One finite value per joint in each array, and joint names that are unique and non-empty."""
+    n = len(names)
+    if len(set(names)) != n or not all(names):
+        raise ProtocolError("bad_field", f"{schema}.joint_names: must be unique and non-empty")
+    for field_name, arr in arrays:
+        if arr.shape != (n,):
+            raise ProtocolError(
+                "bad_field", f"{schema}.{field_name}: shape {arr.shape}, expected ({n},) joints"
+            )
+        _finite(f"{schema}.{field_name}", arr)
 
 
 def _finite(name: str, arr: np.ndarray, limit: float | None = None) -> None:
@@ -50,15 +77,17 @@ class State(Message):
     lockstep: bool = False
 
     def validate(self) -> None:
-        n = len(self.joint_names)
-        if self.q.shape != (n,) or self.qd.shape != (n,):
-            raise ProtocolError("bad_field", "kbs.State: q and qd must have one value per joint")
+        _clock(self.SCHEMA, self.t, seq=self.seq)
+        _joints(self.SCHEMA, self.joint_names, ("q", self.q), ("qd", self.qd))
         for group, arr in self.particles.items():
             if arr.ndim != 2 or arr.shape[1] != 3:
                 raise ProtocolError("bad_field", f"kbs.State.particles.{group}: shape (n, 3)")
+            _finite(f"kbs.State.particles.{group}", arr)
         for name, pose in self.objects.items():
             if len(pose.get("pos", [])) != 3 or len(pose.get("quat", [])) != 4:
                 raise ProtocolError("bad_field", f"kbs.State.objects.{name}: pos[3] and quat[4]")
+            if sum(x * x for x in pose["quat"]) < 0.25:  # a unit quaternion, give or take
+                raise ProtocolError("bad_field", f"kbs.State.objects.{name}: quat is not a unit")
 
 
 @dataclass
@@ -83,8 +112,8 @@ class Command(Message):
     MAX_SPEED = 10.0
 
     def validate(self) -> None:
-        if self.qd.shape != (len(self.joint_names),):
-            raise ProtocolError("bad_field", "kbs.Command: qd must have one value per joint")
+        _clock(self.SCHEMA, self.t, seq=self.seq, state_seq=self.state_seq)
+        _joints(self.SCHEMA, self.joint_names, ("qd", self.qd))
         _finite("kbs.Command.qd", self.qd, self.MAX_SPEED)
 
 
@@ -110,6 +139,7 @@ class Facts(Message):
     explain: bool = False
 
     def validate(self) -> None:
+        _clock(self.SCHEMA, self.t, seq=self.seq)
         if len(self.facts) > _MAX_FACTS:
             raise ProtocolError("too_large", f"kbs.Facts: more than {_MAX_FACTS} facts")
 
@@ -139,6 +169,9 @@ class Decision(Message):
     timing: dict[str, float] = field(default_factory=dict)
     error: str | None = None
 
+    def validate(self) -> None:
+        _clock(self.SCHEMA, self.t, seq=self.seq, facts_seq=self.facts_seq)
+
 
 @dataclass
 class Status(Message):
@@ -157,6 +190,7 @@ class Status(Message):
     PHASES = ("starting", "running", "safe_stop", "done", "failed")
 
     def validate(self) -> None:
+        _clock(self.SCHEMA, self.t, seq=self.seq)
         if self.phase not in self.PHASES:
             raise ProtocolError("bad_field", f"kbs.Status.phase must be one of {self.PHASES}")
 
