@@ -49,8 +49,8 @@ class SemintConfig:
     spilling_fraction: float = 0.20
     #: ... or, when ``spilling_cycles`` > 0, a trickle: the spilled count grew in at least that
     #: many of the last ``spilling_window`` cycles (the authors' code names this isSpilling, with
-    #: 5 of 10). Off by default: with pour.dfl it tilted back from every first-drop spill and
-    #: spilled more on the way up again (seed 5: 20 spilled in 118 s against 16 in 88 s).
+    #: 5 of 10). Off by default: with pour.dfl it tilts back from every first-drop spill and
+    #: spills more on the way up again.
     spilling_window: int = 10
     spilling_cycles: int = 0
     #: almostGoalReached(dest): this fraction of the goal in the destination, authors' 0.8.
@@ -78,16 +78,16 @@ class SemintConfig:
     #: than this since the last cycle (m, 2 cm/s at 10 Hz) ...
     approach_step_m: float = 0.002
     #: ... while within this distance of it (m); once it holds it keeps holding while the ball
-    #: still comes closer by more than this a cycle (m, 5 mm/s; hysteresis), ours. Until
-    #: 2026-12-16 it held until the ball moved away, so a ball at rest on the pile 4 cm from the
-    #: corner "approached" for ever and the pot rocked at 45 degrees (drain_precise, seed 303).
+    #: still comes closer by more than this a cycle (m, 5 mm/s; hysteresis), ours. It lets go
+    #: once the ball stops, not only once it rolls back: a ball at rest on the pile 4 cm from the
+    #: corner would "approach" for ever and the pot rock at 45 degrees.
     approach_within_m: float = 0.12
     approach_release_m: float = 0.0005
     #: atRimLevel(ball, src): the ball's centre less than this below the opening's plane (m).
-    #: Measured while the draining pot was by mistake 5 cm deep inside (ball radius 1.5 cm): the
-    #: ball lay 3.5 cm deep upright and 1.6-1.8 cm deep on the pile in the pouring corner at
-    #: 40-60 degrees; the one lost in the closed loop (drain.dfl, goal 40, seed 305) rose
-    #: through 1.3 cm two seconds before it left. In the 7 cm pot it lies 5.5 cm deep. Ours.
+    #: Chosen in a pot 5 cm deep inside (ball radius 1.5 cm), where the ball lies 3.5 cm deep
+    #: upright and 1.6-1.8 cm deep on the pile in the pouring corner at 40-60 degrees, and a ball
+    #: on its way out rises through 1.3 cm about two seconds before it leaves. In the 7 cm pot it
+    #: lies 5.5 cm deep. Ours.
     at_rim_m: float = 0.013
     #: ... and once it holds, until the ball is deeper than this again (m), ours.
     at_rim_release_m: float = 0.016
@@ -96,8 +96,8 @@ class SemintConfig:
     ball_leads_ahead: int = 0
     #: ... judged from this tilt on (deg), ours: below it nothing leaves a nearly empty pot
     #: (the corner's valley still rises towards the rim), and in the floor's corner the bigger
-    #: ball's centre is always nearest the rim (goal 100, seed 345: with 2 left it "led" at 45
-    #: degrees 12 times in a row, each tilt-back the same).
+    #: ball's centre is always nearest the rim (judged from 45 degrees, with 2 left the ball
+    #: "leads" on every retry and every tilt-back is the same).
     ball_leads_deg: float = 75.0
     #: aligned(corner, dest): pouring corner within this angle of the destination (deg), ours.
     aligned_deg: float = 3.0

@@ -111,8 +111,8 @@ def flow_will_reach_goal(ctx: Context) -> list[Fact]:
     """flowWillReachGoal(dest): in destination + in flight + leaving >= goal; value: that sum.
 
     The stop of projectedGoalReached counts what is in the air; this one also counts the points
-    sliding over the lip, which the tilt-back cannot hold back any more (closed loop: one of
-    them per stop on average came out after projectedGoalReached, a pulse late).
+    sliding over the lip, which the tilt-back cannot hold back any more (on average one of them
+    per stop comes out after projectedGoalReached, a pulse late).
     """
     c, goal = ctx.counts, ctx.scene.goal
     predicted = c.in_destination + c.in_flight + leaving(ctx)

@@ -34,8 +34,8 @@ def approaches_opening(ctx: Context) -> list[Fact]:
     more than ``approach_step_m`` since the previous reasoning cycle; once it holds, it keeps
     holding while the ball still comes closer by more than ``approach_release_m`` a cycle
     (hysteresis: a ball that merely slows down while the pot tilts back is still on its way out,
-    and closeToOpening released after two cycles of tilting back in the closed loop), so it
-    ends once the ball stops, rolls back or leaves that zone. Compared with the last
+    and closeToOpening can let go after two cycles of tilting back, the ball still rolling out),
+    so it ends once the ball stops, rolls back or leaves that zone. Compared with the last
     measurement only when that was at most 0.25 s ago; none without a ball.
     """
     s, mem, cfg = ctx.scene, ctx.memory, ctx.config
