@@ -68,7 +68,9 @@ def test_tiago_pours_too() -> None:
     w = build_scene("pour", "tiago")
     pour = ScriptedPour(w, rate=0.8, max_tilt=2.0)
     pour.tilting = True
-    pour.run(3.0)
+    # The first particles reach the neck at about 3 s, when some 6 of 140 have left on one
+    # machine and 10+ on another (the flow's onset is chaotic); by 4 s about 70 have.
+    pour.run(4.0)
     m = w.measures()
     assert m["in_source"] < 130 and m["leaked"] == 0 and counts_add_up(m)
 
@@ -124,7 +126,9 @@ def test_bottle_pours_through_its_neck_without_leaks() -> None:
     assert w.info.roles == {"source": "bottle", "destination": "wineglass"}
     pour = ScriptedPour(w, rate=0.8, max_tilt=2.4)
     pour.tilting = True
-    pour.run(3.0)
+    # The first particles reach the neck at about 3 s, when some 6 of 140 have left on one
+    # machine and 10+ on another (the flow's onset is chaotic); by 4 s about 70 have.
+    pour.run(4.0)
     m = w.measures()
     assert m["in_source"] < 130 and m["leaked"] == 0 and counts_add_up(m), w.leak_log
 
