@@ -11,6 +11,7 @@ COPY protocol protocol
 COPY reasoner reasoner
 COPY controller controller
 COPY sim sim
+COPY robots robots
 COPY theories theories
 RUN uv sync --frozen --no-dev
 ENV PATH="/kbs/.venv/bin:${PATH}" MUJOCO_GL=osmesa PYTHONUNBUFFERED=1

@@ -1,6 +1,6 @@
 """The robot's kinematic model for the controller: pinocchio, reduced to the controlled joints.
 
-Built from the robot's URDF (``sim.robots.robot_spec(name).urdf_path``, the same file MuJoCo
+Built from the robot's URDF (``robots.robot_spec(name).urdf_path``, the same file MuJoCo
 loads). The model is prepared so that its
 configuration vector *is* the command vector:
 
@@ -41,10 +41,10 @@ class RobotDescription:
 
 
 def describe_robot(name: str) -> RobotDescription:
-    """The robot's description from ``sim.robots.robot_spec`` (the contract shared with the sim)."""
-    from sim import robots
+    """The robot's description from ``robots.robot_spec`` (the contract shared with the sim)."""
+    from robots import robot_spec
 
-    spec = robots.robot_spec(name)
+    spec = robot_spec(name)
     return RobotDescription(
         name=name,
         urdf_path=Path(spec.urdf_path),

@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from robots import RobotSpec
 from sim.config import PhysicsConfig
 from sim.containers import Container
-from sim.robots import RobotSpec
 
 #: A command is refused when a speed exceeds this multiple of the joint's velocity limit.
 HUGE_FACTOR = 10.0

@@ -31,7 +31,7 @@ def build_scene(scene: str, robot: str, config=None, physics: PhysicsConfig | No
     """Build, settle and return the :class:`sim.world.World` of ``scene`` for ``robot``."""
     import importlib
 
-    from sim.robots import robot_spec
+    from robots import robot_spec
 
     cfg = config if config is not None else default_config(scene)
     module = importlib.import_module(f"sim.scenes.{scene}")

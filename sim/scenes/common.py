@@ -10,10 +10,10 @@ import os
 
 import numpy as np
 
+from robots import RobotSpec
 from sim.config import PhysicsConfig
 from sim.containers import CONTAINER_BITS, PARTICLE_BITS, Container
 from sim.ik import solve_ik
-from sim.robots import RobotSpec
 
 #: Torso height used by the start poses (PR2 and TIAGo torso lift joints).
 TORSO_START = {"pr2": 0.1, "tiago": 0.15}
@@ -125,7 +125,7 @@ def arm_pose(
     import hashlib
     import json
 
-    from sim.robots import cache_dir
+    from robots.cache import cache_dir
 
     key_src = json.dumps(
         [

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from robots import RobotSpec
 from sim.config import DrainConfig, PhysicsConfig
 from sim.containers import Container, add_container
-from sim.robots import RobotSpec
 from sim.scenes import common
 from sim.world import SceneInfo, World
 

@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
+from robots import RobotSpec
 from sim.config import PhysicsConfig, PourConfig
 from sim.containers import Container, add_container
-from sim.robots import RobotSpec
 from sim.scenes import common
 from sim.world import SceneInfo, World
 

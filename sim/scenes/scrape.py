@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from robots import RobotSpec
 from sim.config import PhysicsConfig, ScrapeConfig
 from sim.containers import ITEM_BITS, PUSHER_BITS, Container
-from sim.robots import RobotSpec
 from sim.scenes import common
 from sim.world import SceneInfo, World
 

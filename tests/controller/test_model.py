@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from controller.model import BASE_JOINTS, RobotDescription, RobotModel, describe_robot
-from sim.robots import robots_dir
+from robots import robots_dir
 
 
 def test_base_first_and_limits_from_the_spec(pr2):

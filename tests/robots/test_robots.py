@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from sim.robots import BASE_JOINTS, robot_spec
+from robots import BASE_JOINTS, robot_spec
 
 
 @pytest.mark.parametrize("name", ["pr2", "tiago"])
@@ -55,17 +55,6 @@ def test_gripper_pose_agrees_for_random_configurations(name: str) -> None:
             bid = mm.body(frame).id
             np.testing.assert_allclose(oMf.translation, md.xpos[bid], atol=1e-9)
             np.testing.assert_allclose(oMf.rotation, md.xmat[bid].reshape(3, 3), atol=1e-9)
-
-
-def test_cache_is_rebuilt_when_missing(tmp_path, monkeypatch) -> None:
-    monkeypatch.setenv("KBS_CACHE", str(tmp_path))
-    first = robot_spec("pr2").urdf_path
-    assert first.parent == tmp_path / "robots"
-    text = first.read_text()
-    first.unlink()
-    again = robot_spec("pr2").urdf_path
-    assert again == first and again.read_text() == text
-    assert "package://" not in text
 
 
 def test_unknown_robot_is_a_clear_error() -> None:

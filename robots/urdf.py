@@ -1,76 +1,51 @@
-"""Robot descriptions shared by the sim (MuJoCo) and the controller (pinocchio).
-
-``robot_spec(name)`` returns a :class:`RobotSpec` whose ``urdf_path`` is a *processed* URDF written
-to a cache directory (``$KBS_CACHE`` or ``~/.cache/kbs/robots/``), rebuilt when missing. Processing
-of the example-robot-data URDF:
+"""Rewrite an example-robot-data URDF into the one file both engines load.
 
 - the planar mobile base is put INTO the URDF: ``world`` -> ``base_x`` (prismatic x) ->
-  ``base_y`` (prismatic y) -> ``base_yaw`` (revolute z) -> the robot's ``base_footprint``. MuJoCo
-  and pinocchio therefore read exactly the same kinematic tree with a fixed root: build pinocchio
+  ``base_y`` (prismatic y) -> ``base_yaw`` (revolute z) -> the robot's base link. MuJoCo and
+  pinocchio therefore read exactly the same kinematic tree with a fixed root: build pinocchio
   with ``pin.buildModelFromUrdf(spec.urdf_path)`` and NO extra root joint;
 - every movable joint that is not controlled (casters, wheels, laser tilt, head, gripper fingers,
   the hand's fingers) becomes fixed at a set angle (grippers open for holding a container);
-- continuous joints become revolute with limits of +-4 pi, so every joint has one coordinate
-  (``nq == nv`` in both engines, joint ``i`` of the configuration is ``controlled_joints[i]``);
+- controlled continuous joints become revolute with limits of +-``CONTINUOUS_LIMIT``, so every
+  joint has one coordinate (``nq == nv`` in both engines, joint ``i`` of the configuration is
+  ``controlled_joints[i]``);
 - ``package://`` mesh paths are resolved to absolute paths of the example-robot-data files; meshes
   MuJoCo cannot read (DAE) and all collision elements are dropped (the robot is a kinematic,
   non-colliding body in the sim; contacts are made by the held objects);
 - degenerate inertias (missing, tiny mass, inertia violating the triangle inequality) are fixed;
 - a ``<mujoco>`` compiler block keeps visuals, absolute mesh paths and fixed-joint links as bodies.
 
-Pure Python (xml + numpy); no MuJoCo or pinocchio import.
+The spec (joint order, limits) is read back from the written text by :func:`spec_from_urdf`, so a
+cached file and a freshly processed one give the same spec.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import sys
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-#: Bumped whenever the processing below changes, so cached files are rebuilt.
-PROCESSOR_VERSION = 3
+from robots.spec import (
+    BASE_JOINTS,
+    BASE_POSITION_LIMITS,
+    BASE_VELOCITY_LIMITS,
+    CONTINUOUS_LIMIT,
+    RobotSpec,
+)
 
-BASE_JOINTS: tuple[str, str, str] = ("base_x", "base_y", "base_yaw")
-#: Sane planar-base limits (the URDFs have none): position (lo, hi) and max speed.
-BASE_POSITION_LIMITS = {
-    "base_x": (-10.0, 10.0),
-    "base_y": (-10.0, 10.0),
-    "base_yaw": (-2 * math.pi, 2 * math.pi),
-}
-BASE_VELOCITY_LIMITS = {"base_x": 0.5, "base_y": 0.5, "base_yaw": 1.0}
-CONTINUOUS_LIMIT = 4 * math.pi
+#: Bumped whenever the processing below changes its output, so cached files are rebuilt.
+PROCESSOR_VERSION = 3
 #: Inertia floors applied to every link so both engines get a valid, positive-definite body.
 MIN_MASS = 1e-3
 MIN_INERTIA = 1e-6
 
 
 @dataclass(frozen=True)
-class RobotSpec:
-    """A robot as the sim and the controller see it (see the module docstring for the URDF)."""
-
-    name: str
-    urdf_path: Path
-    base_joints: tuple[str, str, str]
-    torso_joints: tuple[str, ...]
-    arm_joints: dict[str, tuple[str, ...]]
-    controlled_joints: tuple[str, ...]
-    tool_frames: dict[str, str]
-    position_limits: dict[str, tuple[float, float]]
-    velocity_limits: dict[str, float]
-    root_link: str = "world"
-    #: Angles at which uncontrolled joints were frozen (e.g. the PR2 gripper opening).
-    fixed_joint_values: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class _RobotSource:
-    """Where a robot's URDF lives and which joints move."""
+class RobotSource:
+    """Where a robot's URDF lives in example-robot-data and which of its joints move."""
 
     relpath: str
     base_link: str
@@ -79,78 +54,25 @@ class _RobotSource:
     tool_frames: dict[str, str]
     fixed_values: dict[str, float]
 
-
-_PR2_ARM = (
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "upper_arm_roll_joint",
-    "elbow_flex_joint",
-    "forearm_roll_joint",
-    "wrist_flex_joint",
-    "wrist_roll_joint",
-)
-_PR2_GRIP_OPEN = 0.45  # rad of the finger joints: about 8 cm between the pads
-
-_SOURCES: dict[str, _RobotSource] = {
-    "pr2": _RobotSource(
-        relpath="pr2_description/urdf/pr2.urdf",
-        base_link="base_footprint",
-        torso=("torso_lift_joint",),
-        arms={
-            "right": tuple("r_" + j for j in _PR2_ARM),
-            "left": tuple("l_" + j for j in _PR2_ARM),
-        },
-        tool_frames={"right": "r_gripper_tool_frame", "left": "l_gripper_tool_frame"},
-        fixed_values={
-            "r_gripper_l_finger_joint": _PR2_GRIP_OPEN,
-            "l_gripper_l_finger_joint": _PR2_GRIP_OPEN,
-        },
-    ),
-    "tiago": _RobotSource(
-        relpath="tiago_description/robots/tiago.urdf",
-        base_link="base_footprint",
-        torso=("torso_lift_joint",),
-        arms={"right": tuple(f"arm_{i}_joint" for i in range(1, 8))},
-        tool_frames={"right": "hand_grasping_frame"},
-        fixed_values={},
-    ),
-}
-
-ROBOTS: tuple[str, ...] = tuple(_SOURCES)
+    @property
+    def controlled(self) -> set[str]:
+        """The torso and arm joints (the base joints are added by the processing)."""
+        return set(self.torso) | {j for arm in self.arms.values() for j in arm}
 
 
-def robots_dir() -> Path:
-    """Locate example-robot-data's ``robots/`` folder (installed by the cmeel wheel)."""
-    candidates: list[Path] = []
-    try:
-        from importlib import metadata
-
-        dist = metadata.distribution("example-robot-data")
-        for f in dist.files or ():
-            s = str(f)
-            if s.endswith("pr2_description/urdf/pr2.urdf"):
-                candidates.append(Path(str(dist.locate_file(f))).parents[2])
-                break
-    except Exception:  # fall back to globbing below
-        pass
-    for p in sys.path + [sys.prefix]:
-        candidates.extend(Path(p).glob("cmeel.prefix/share/example-robot-data/robots"))
-        candidates.extend(
-            Path(p).glob("lib/python3*/site-packages/cmeel.prefix/share/example-robot-data/robots")
+def processor_fingerprint() -> str:
+    """Everything besides the source text and registry entry that the output depends on."""
+    return repr(
+        (
+            PROCESSOR_VERSION,
+            BASE_JOINTS,
+            BASE_POSITION_LIMITS,
+            BASE_VELOCITY_LIMITS,
+            CONTINUOUS_LIMIT,
+            MIN_MASS,
+            MIN_INERTIA,
         )
-    for c in candidates:
-        if (c / "pr2_description").is_dir():
-            return c.resolve()
-    raise FileNotFoundError(
-        "example-robot-data robots not found; install the 'example-robot-data' package"
     )
-
-
-def cache_dir() -> Path:
-    """Directory of processed URDFs: ``$KBS_CACHE/robots`` or ``~/.cache/kbs/robots``."""
-    root = os.environ.get("KBS_CACHE")
-    base = Path(root) if root else Path.home() / ".cache" / "kbs"
-    return base / "robots"
 
 
 # --- small rotation helpers (URDF rpy: R = Rz(yaw) Ry(pitch) Rx(roll)) -----------------------
@@ -352,11 +274,10 @@ def _sort_tree(robot: ET.Element, root: str) -> list[str]:
     return movable
 
 
-def process_urdf(name: str, source_text: str, erd_robots: Path) -> tuple[str, RobotSpec]:
-    """Process one robot's URDF text; return the new text and its spec (``urdf_path`` unset)."""
-    src = _SOURCES[name]
+def process_urdf(src: RobotSource, source_text: str, erd_robots: Path) -> str:
+    """Process one robot's URDF text (see the module docstring); return the new text."""
     robot = ET.fromstring(source_text)
-    controlled = set(src.torso) | {j for arm in src.arms.values() for j in arm}
+    controlled = src.controlled
     joints = {j.get("name"): j for j in robot.findall("joint")}
     for jname, j in joints.items():
         jtype = j.get("type")
@@ -398,20 +319,41 @@ def process_urdf(name: str, source_text: str, erd_robots: Path) -> tuple[str, Ro
     expected = set(BASE_JOINTS) | controlled
     if set(order) != expected:
         raise RuntimeError(
-            f"{name}: movable joints {order} differ from controlled {sorted(expected)}"
+            f"{src.relpath}: movable joints {order} differ from controlled {sorted(expected)}"
         )
+    ET.indent(robot)
+    return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
+
+
+def spec_from_urdf(name: str, src: RobotSource, urdf_path: Path, text: str) -> RobotSpec:
+    """The spec of a processed URDF: its movable joints in file order and their limits.
+
+    Raises ValueError when ``text`` is not a processed URDF of ``src`` (a damaged cache file).
+    """
+    try:
+        robot = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ValueError(f"{urdf_path}: not XML ({exc})") from exc
+    expected = set(BASE_JOINTS) | src.controlled
+    order: list[str] = []
     pos_limits: dict[str, tuple[float, float]] = {}
     vel_limits: dict[str, float] = {}
-    for j in robot.findall("joint"):
-        if j.get("name") in expected:
-            lim = j.find("limit")
-            pos_limits[j.get("name")] = (float(lim.get("lower")), float(lim.get("upper")))
-            vel_limits[j.get("name")] = float(lim.get("velocity"))
-    ET.indent(robot)
-    text = '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
-    spec = RobotSpec(
+    try:
+        for j in robot.findall("joint"):
+            jname = j.get("name", "")
+            if j.get("type") != "fixed":
+                order.append(jname)
+            if jname in expected:
+                lim = j.find("limit")
+                pos_limits[jname] = (float(lim.get("lower")), float(lim.get("upper")))
+                vel_limits[jname] = float(lim.get("velocity"))
+    except (AttributeError, TypeError) as exc:  # a joint without its limit element
+        raise ValueError(f"{urdf_path}: a controlled joint has no limits ({exc})") from exc
+    if set(order) != expected or len(order) != len(expected) or order[:3] != list(BASE_JOINTS):
+        raise ValueError(f"{urdf_path}: movable joints {order} differ from {sorted(expected)}")
+    return RobotSpec(
         name=name,
-        urdf_path=Path(),
+        urdf_path=urdf_path,
         base_joints=BASE_JOINTS,
         torso_joints=src.torso,
         arm_joints=dict(src.arms),
@@ -421,35 +363,3 @@ def process_urdf(name: str, source_text: str, erd_robots: Path) -> tuple[str, Ro
         velocity_limits=vel_limits,
         fixed_joint_values=dict(src.fixed_values),
     )
-    return text, spec
-
-
-def robot_spec(name: str) -> RobotSpec:
-    """The processed robot ``name`` ("pr2" or "tiago"), its URDF written to the cache if missing."""
-    if name not in _SOURCES:
-        raise ValueError(f"unknown robot {name!r}; choose one of {', '.join(ROBOTS)}")
-    erd = robots_dir()
-    source_path = erd / _SOURCES[name].relpath
-    source_text = source_path.read_text()
-    text, spec = process_urdf(name, source_text, erd)
-    digest = hashlib.sha256(f"{PROCESSOR_VERSION}\n{erd}\n{source_text}".encode()).hexdigest()[:12]
-    try:
-        out = _write_cached(cache_dir() / f"{name}-{digest}.urdf", text)
-    except OSError:  # a read-only home (containers): fall back to the temp directory
-        import tempfile
-
-        out = _write_cached(
-            Path(tempfile.gettempdir()) / "kbs" / "robots" / f"{name}-{digest}.urdf", text
-        )
-    return RobotSpec(**{**spec.__dict__, "urdf_path": out})
-
-
-def _write_cached(out: Path, text: str) -> Path:
-    """Write ``text`` to ``out`` unless it already holds it; atomic, so concurrent processes
-    never read a half-written file."""
-    if not out.is_file() or out.read_text() != text:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(text)
-        os.replace(tmp, out)
-    return out
