@@ -1,12 +1,14 @@
-"""The controller's robot model: command order, limits, Jacobians, and the raw URDF's kinematics."""
+"""The controller's robot model: command order, limits, Jacobians.
+
+(The raw URDF's kinematics are checked with the processing, in tests/robots/test_urdf.py.)
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 
-from controller.model import BASE_JOINTS, RobotDescription, RobotModel, describe_robot
-from robots import robots_dir
+from robots import BASE_JOINTS
 
 
 def test_base_first_and_limits_from_the_spec(pr2):
@@ -36,24 +38,13 @@ def test_jacobian_of_a_shifted_point_matches_finite_differences(pr2, hold_q):
     np.testing.assert_allclose(w, J[3:] @ dq, atol=1e-10)
 
 
-def test_the_raw_urdf_gets_the_planar_base_and_the_same_kinematics(pr2, hold_q):
-    # example-robot-data's own PR2 file, not the sim's processed one: prepare_urdf adds the base
-    raw = RobotModel(
-        RobotDescription(
-            name="pr2",
-            urdf_path=robots_dir() / "pr2_description/urdf/pr2.urdf",
-            controlled_joints=pr2.joint_names,
-            tool_frames=describe_robot("pr2").tool_frames,
+def test_limits_are_the_specs_and_pinocchios(pr2):
+    spec = pr2.description
+    for i, j in enumerate(pr2.joint_names):
+        assert (pr2.q_lower[i], pr2.q_upper[i]) == spec.position_limits[j]
+        assert pr2.v_max[i] == spec.velocity_limits[j]
+        k = pr2.index[i]
+        assert (pr2.model.lowerPositionLimit[k], pr2.model.upperPositionLimit[k]) == (
+            pr2.q_lower[i],
+            pr2.q_upper[i],
         )
-    )
-    assert raw.joint_names[:3] == BASE_JOINTS
-    assert {"base_yaw", "r_wrist_roll_joint"} <= raw.continuous
-    q = hold_q(pr2)
-    q[:3] = [0.3, -0.2, 0.7]
-    qr = np.array([q[pr2.joint_names.index(j)] for j in raw.joint_names])
-    pr2.update(q)
-    raw.update(qr)
-    a = pr2.placement(pr2.tool_frames["left"])
-    b = raw.placement(raw.tool_frames["left"])
-    np.testing.assert_allclose(a.translation, b.translation, atol=1e-9)
-    np.testing.assert_allclose(a.rotation, b.rotation, atol=1e-9)
