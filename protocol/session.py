@@ -8,6 +8,10 @@ not route for others), so a service given no ``--listen`` listens on an ephemera
 other's publications. For routers and several machines, pass a Zenoh config file with
 ``--zenoh-config`` or ``ZENOH_CONFIG``; ``--listen``/``--connect`` are added on top of it.
 Environment defaults for containers: ``KBS_LISTEN`` and ``KBS_CONNECT`` (comma separated).
+
+The reasoner is the well-known meeting point: told nothing, it listens on ``REASONER_ENDPOINT``
+and the clients (``kbs query``, ``kbs theories``, ``kbs swap``) connect there. Every endpoint
+default of kbs is defined here, once; the flags themselves are declared in ``kbs.commands.common``.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ ENV_CONNECT = "KBS_CONNECT"
 MSGPACK = "application/msgpack"
 #: Where a peer listens when told nothing: an ephemeral loopback port, so gossip can link it.
 DEFAULT_LISTEN = "tcp/127.0.0.1:0"
+#: The reasoner's well-known endpoint: where it listens, and clients connect, when told nothing.
+REASONER_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 def free_port() -> int:
@@ -105,13 +111,49 @@ def open_session(
             session.close()
 
 
-def session_from_args(args: argparse.Namespace) -> contextlib.AbstractContextManager[Any]:
-    """Open a session from the ``--listen/--connect/--zenoh-config`` arguments of a command."""
-    return open_session(
-        listen=getattr(args, "listen", None) or (),
-        connect=getattr(args, "connect", None) or (),
-        config_file=getattr(args, "zenoh_config", None),
+def default_endpoints(
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    config_file: str | None = None,
+    default_listen: str | None = None,
+    default_connect: str | None = None,
+) -> tuple[list[str], list[str]]:
+    """The endpoints to open a session with: those given, else a role's default where it applies.
+
+    ``default_listen`` (the reasoner's) applies when nothing configures the session at all: no
+    endpoint, no config file, none of ``KBS_LISTEN``/``KBS_CONNECT``/``ZENOH_CONFIG``; a peer told
+    to connect elsewhere is not the meeting point. ``default_connect`` (the clients') applies when
+    no connect endpoint and no config file is given (here or in the environment): a client told
+    only where to listen must still find the reasoner.
+    """
+    listen, connect = list(listen), list(connect)
+    configured = bool(config_file or os.environ.get(ENV_CONFIG))
+    env_connect = bool(os.environ.get(ENV_CONNECT))
+    if default_listen and not (
+        listen or connect or configured or env_connect or os.environ.get(ENV_LISTEN)
+    ):
+        listen = [default_listen]
+    if default_connect and not (connect or configured or env_connect):
+        connect = [default_connect]
+    return listen, connect
+
+
+def session_from_args(
+    args: argparse.Namespace, default_listen: str | None = None
+) -> contextlib.AbstractContextManager[Any]:
+    """Open a session from a command's ``--listen/--connect/--zenoh-config`` arguments.
+
+    ``default_listen``: see :func:`default_endpoints` (the reasoner passes ``REASONER_ENDPOINT``;
+    the other services leave it to ``DEFAULT_LISTEN``).
+    """
+    config_file = getattr(args, "zenoh_config", None)
+    listen, connect = default_endpoints(
+        getattr(args, "listen", None) or (),
+        getattr(args, "connect", None) or (),
+        config_file,
+        default_listen=default_listen,
     )
+    return open_session(listen=listen, connect=connect, config_file=config_file)
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
