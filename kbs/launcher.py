@@ -200,22 +200,17 @@ class Launcher:
     def run(self) -> RunResult:
         """Run one closed-loop episode to its end and return what happened."""
         from protocol import keys
+        from protocol.lifecycle import STOP_SIGNALS, stop_on_signals
         from protocol.session import alive_peers, free_port, loopback, open_session
 
         endpoint = self.endpoint = loopback(free_port())
         start_wall = time.monotonic()
         follow = _Follower(self.cfg, self.on_event)
         ended, message = "timeout", ""
-        old_int = signal.getsignal(signal.SIGINT)
-        old_term = signal.getsignal(signal.SIGTERM)
-
-        def interrupt(*_: object) -> None:
-            self._interrupted = True
-
+        old_handlers = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
         main_thread = threading.current_thread() is threading.main_thread()
         if main_thread:  # eval runs several launchers from worker threads
-            signal.signal(signal.SIGINT, interrupt)
-            signal.signal(signal.SIGTERM, interrupt)
+            stop_on_signals(on_stop=lambda _signum: self.interrupt())
         r = self.cfg.robot
         try:
             self._start(endpoint)
@@ -289,8 +284,8 @@ class Launcher:
             follow.close()
             self.stop(grace=120.0 if self.cfg.record else 5.0)  # a recorder writes on exit
             if main_thread:
-                signal.signal(signal.SIGINT, old_int)
-                signal.signal(signal.SIGTERM, old_term)
+                for sig, handler in old_handlers.items():
+                    signal.signal(sig, handler)
         return RunResult(
             ended=ended,
             outcome=follow.outcome,
