@@ -1,8 +1,10 @@
 """The `kbs` command line: one console script fronting every service and tool.
 
 Each subcommand lives in its own module under `kbs/commands/` and exposes two functions,
-``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported lazily so that
-``kbs --help`` stays fast and one broken area cannot take the whole CLI down.
+``add_arguments(parser)`` and ``run(args) -> int``, and optionally ``parents()``: the parent
+parsers of the flags it shares with other commands (``kbs/commands/common.py``). Modules are
+imported lazily so that ``kbs --help`` stays fast and one broken area cannot take the whole CLI
+down. Logging is set up here, once, for the commands that take ``--log-level``/``-v``.
 """
 
 from __future__ import annotations
@@ -48,11 +50,13 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         description = (module.__doc__ or help_text).strip()
+        parents = module.parents() if hasattr(module, "parents") else []
         p = sub.add_parser(
             name,
             help=help_text,
             description=description,
             formatter_class=argparse.RawDescriptionHelpFormatter,
+            parents=parents,
         )
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
@@ -66,6 +70,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 0
+    from kbs.commands.common import setup_logging
+
+    setup_logging(args)
     try:
         return int(args._run(args) or 0)
     except KeyboardInterrupt:

@@ -156,21 +156,6 @@ def session_from_args(
     return open_session(listen=listen, connect=connect, config_file=config_file)
 
 
-def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--listen EP``, ``--connect EP`` (repeatable) and ``--zenoh-config FILE``."""
-    g = parser.add_argument_group("Zenoh")
-    g.add_argument(
-        "--listen",
-        action="append",
-        metavar="EP",
-        help="endpoint to listen on, e.g. tcp/127.0.0.1:7447",
-    )
-    g.add_argument("--connect", action="append", metavar="EP", help="endpoint of a peer or router")
-    g.add_argument(
-        "--zenoh-config", metavar="FILE", help=f"Zenoh config file (default: ${ENV_CONFIG})"
-    )
-
-
 def encoding(schema: str) -> Any:
     """The Zenoh encoding of a kbs message: ``application/msgpack`` with the schema name."""
     import zenoh

@@ -14,35 +14,37 @@ Examples:
 from __future__ import annotations
 
 import argparse
-import logging
-import os
 import sys
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``kbs controller``."""
-    from protocol.session import add_zenoh_arguments
+def parents() -> list[argparse.ArgumentParser]:
+    """The shared flags ``kbs controller`` takes (kbs/commands/common.py)."""
+    from kbs.commands.common import (
+        clock_parent,
+        id_parent,
+        logging_parent,
+        robot_parent,
+        zenoh_parent,
+    )
 
+    # Lockstep by default: the sim's default too, and a run is then the same for the same seed;
+    # the launcher and docker-compose.yml pass the mode explicitly anyway.
+    return [
+        robot_parent(),
+        clock_parent(True, waits_for="decision"),
+        id_parent(),
+        logging_parent(),
+        zenoh_parent(),
+    ]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``kbs controller`` of its own."""
     parser.add_argument("--task", required=True, help="task config: pour, drain, scrape or a .toml")
-    parser.add_argument("--robot", default="pr2", choices=("pr2", "tiago"))
     parser.add_argument("--theory", help="theory the reasoner should use (default: the task's)")
     parser.add_argument("--goal", type=float, help="goal count (default: the scene's)")
     parser.add_argument("--rate-hz", type=float, default=50.0, help="control rate (default 50)")
     parser.add_argument("--reason-hz", type=float, default=10.0, help="reasoning rate (default 10)")
-    mode = parser.add_mutually_exclusive_group()
-    mode.add_argument(
-        "--lockstep",
-        dest="lockstep",
-        action="store_true",
-        default=True,
-        help="wait for each decision before commanding (default)",
-    )
-    mode.add_argument(
-        "--realtime",
-        dest="lockstep",
-        action="store_false",
-        help="never wait; use the latest decision",
-    )
     parser.add_argument(
         "--decision-timeout",
         type=float,
@@ -50,23 +52,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="lockstep: wall seconds to wait for the decision on each facts (default 5)",
     )
     parser.add_argument("--max-seconds", type=float, help="give up after this wall time")
-    parser.add_argument("--id", default="0", help="instance id of the liveliness token")
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
-    add_zenoh_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Start the controller; returns 0 when the task is done or the service was stopped."""
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO,
-        format="%(asctime)s %(name)s %(levelname)s %(message)s",
-        stream=sys.stderr,
-    )
     from controller.config import load_task
     from controller.model import load_robot
-    from controller.service import ControllerService, Options, install_signal_handlers
+    from controller.service import ControllerService, Options
     from protocol.keys import BadName, check_name
-    from protocol.session import ENV_CONFIG, ENV_LISTEN, session_from_args
+    from protocol.lifecycle import stop_on_signals
+    from protocol.session import session_from_args
 
     try:
         task = load_task(args.task)
@@ -87,16 +82,11 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, FileNotFoundError, BadName) as exc:
         print(f"kbs controller: {exc}", file=sys.stderr)
         return 2
-    if not (
-        args.listen or args.zenoh_config or os.environ.get(ENV_LISTEN) or os.environ.get(ENV_CONFIG)
-    ):
-        # Listen on a free loopback port: peers that only connect cannot be reached by other
-        # peers, so without a listener the sim and this controller, both connecting to the
-        # reasoner, would never hear each other (measured: zero samples; with it, all).
-        args.listen = ["tcp/127.0.0.1:0"]
+    # Told no endpoint, it listens on protocol.session.DEFAULT_LISTEN (a free loopback port), so
+    # gossip links it with the sim: both only connect to the reasoner.
     with session_from_args(args) as session:
         service = ControllerService(session, model, opts)
-        install_signal_handlers(service)
+        stop_on_signals(service.stop_event)
         try:
             return service.run()
         finally:

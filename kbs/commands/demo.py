@@ -14,13 +14,21 @@ import time
 from pathlib import Path
 
 
+def parents() -> list[argparse.ArgumentParser]:
+    """The shared flags of `kbs up`, with its clock default (lockstep unless --view)."""
+    from kbs.commands.up import parents as up_parents
+
+    return up_parents()
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of `kbs demo`: those of `kbs up`, plus the report folder."""
+    from kbs.commands.common import add_toggle
     from kbs.commands.up import add_run_arguments
 
     add_run_arguments(parser)
     parser.add_argument("--out", type=Path, help="report folder (default: out/demo-<time>)")
-    parser.add_argument("--no-video", action="store_true", help="do not render a video")
+    add_toggle(parser, "--video", "render a GIF of the run and a still of it")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,10 +40,10 @@ def run(args: argparse.Namespace) -> int:
 
     out = args.out or REPO / "out" / f"demo-{time.strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
-    if not args.no_video:  # a GIF needs no ffmpeg; OSMesa renders ~3 frames/s, so 2 fps
+    if args.video:  # a GIF needs no ffmpeg; OSMesa renders ~3 frames/s, so 2 fps
         args.record = str((out / "pour.gif").resolve())
     cfg = config_from_args(args, "pour")
-    if not args.no_video:
+    if args.video:
         cfg.extra_sim_args = ("--record-fps", "2")
     print(f"kbs demo: the PR2 pours with theory {cfg.theory_name}; report in {out}", flush=True)
     result = Launcher(cfg, None if args.quiet else print_event).run()

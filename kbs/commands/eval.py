@@ -27,25 +27,22 @@ def _floats(text: str) -> list[float]:
         ) from None
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of `kbs eval`."""
-    from kbs.launcher import REPO
+def parents() -> list[argparse.ArgumentParser]:
+    """The shared flags of `kbs eval`: robot, theory and budgets as in `kbs up`."""
+    from kbs.commands.common import episode_parent, robot_parent
 
+    # No clock flags: an eval runs lockstep always, so that every run reruns bit for bit.
+    return [robot_parent(), episode_parent()]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of `kbs eval` of its own."""
     parser.add_argument("task", choices=("pour", "drain", "scrape"))
-    parser.add_argument("--theory", help="theory name (default: the task's own)")
-    parser.add_argument("--theories", type=Path, default=REPO / "theories")
     parser.add_argument("--goal", type=_floats, help="goals, comma separated (default: the task's)")
     parser.add_argument("--friction", type=_floats, help="particle frictions, comma separated")
     parser.add_argument("--runs", type=int, default=10, help="runs per goal and friction (10)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the first run; then +1 each")
-    parser.add_argument("--robot", default="pr2", choices=("pr2", "tiago"))
     parser.add_argument("--jobs", type=int, default=1, help="episodes at a time")
-    parser.add_argument(
-        "--max-sim-s",
-        type=float,
-        help="sim-time budget per run (default: pour 180, drain 600, scrape 180)",
-    )
-    parser.add_argument("--max-wall-s", type=float, default=1800.0, help="wall budget per run")
     parser.add_argument(
         "--json",
         type=Path,

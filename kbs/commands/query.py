@@ -20,123 +20,18 @@ import json
 import sys
 from typing import Any
 
-#: Where clients connect when no endpoint, config file or KBS_CONNECT/KBS_LISTEN is given.
-DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
-#: Error codes meaning "the request is wrong" (exit 2); any other error reply exits 1.
-REQUEST_ERRORS = {
-    "unknown_theory",
-    "theory_error",
-    "bad_literal",
-    "bad_name",
-    "bad_field",
-    "missing_field",
-    "too_large",
-    "swap_disabled",
-}
 
+def parents() -> list[argparse.ArgumentParser]:
+    """The shared flags ``kbs query`` takes: those of ``kbs reason``, and a client's."""
+    from kbs.commands.common import client_parent, inference_parent
 
-def add_client_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--connect EP`` (repeatable), ``--zenoh-config FILE`` and ``--timeout S``."""
-    parser.add_argument("--connect", action="append", metavar="EP", help="endpoint of a reasoner")
-    parser.add_argument("--zenoh-config", metavar="FILE", help="Zenoh config file")
-    parser.add_argument(
-        "--timeout", type=float, default=5.0, metavar="S", help="seconds to wait (default 5)"
-    )
+    return [inference_parent(local=False), client_parent()]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``kbs query``."""
+    """Arguments of ``kbs query`` of its own."""
     parser.add_argument("theory", metavar="THEORY", help="name of a theory the reasoner serves")
-    parser.add_argument(
-        "--fact", action="append", default=[], metavar="LITERAL", help="a fact (repeatable)"
-    )
     parser.add_argument("--facts", metavar="FILE", help="facts from a file (see above)")
-    parser.add_argument(
-        "--ask", action="append", default=[], metavar="PATTERN", help="pattern with ?variables"
-    )
-    parser.add_argument(
-        "--explain", action="append", default=[], metavar="LITERAL", help="explain a literal"
-    )
-    parser.add_argument("--ambiguity", choices=("blocking", "propagating"))
-    parser.add_argument("--team-defeat", choices=("on", "off"))
-    parser.add_argument("--well-founded", choices=("on", "off"))
-    parser.add_argument("--json", action="store_true", help="print the kbs reason --json object")
-    add_client_arguments(parser)
-
-
-def fail(command: str, code: int, message: str) -> int:
-    """Print ``kbs COMMAND: message`` on stderr and return the exit code."""
-    print(f"kbs {command}: {message}", file=sys.stderr)
-    return code
-
-
-def client_endpoints(args: argparse.Namespace) -> list[str]:
-    """``--connect`` endpoints, or the default one when nothing else configures the session."""
-    import os
-
-    from protocol.session import ENV_CONFIG, ENV_CONNECT
-
-    if args.connect or args.zenoh_config:
-        return list(args.connect or [])
-    if os.environ.get(ENV_CONFIG) or os.environ.get(ENV_CONNECT):
-        return []
-    return [DEFAULT_CONNECT]
-
-
-def decode_reply(payload: bytes, expected: type) -> Any:
-    """The reply as ``expected`` or ``ErrorReply`` (by its schema), or a ``ProtocolError``."""
-    import msgpack
-
-    from protocol import ErrorReply, ProtocolError, try_decode
-
-    try:
-        schema = msgpack.unpackb(payload, raw=False).get("schema")
-    except Exception:
-        return ProtocolError("not_msgpack", "the reply is not msgpack")
-    return try_decode(payload, ErrorReply if schema == ErrorReply.SCHEMA else expected)
-
-
-def request(session: Any, key: str, message: Any, expected: type, timeout: float) -> Any | None:
-    """One get: the first decodable reply (``expected``, ``ErrorReply``) or None if none came."""
-    from protocol.session import encoding, payload_bytes
-
-    kwargs: dict[str, Any] = {"timeout": timeout}
-    if message is not None:
-        kwargs["payload"] = message.encode()
-        kwargs["encoding"] = encoding(message.SCHEMA)
-    last = None
-    for reply in session.get(key, **kwargs):
-        if getattr(reply, "ok", None) is None:
-            continue
-        msg = decode_reply(payload_bytes(reply), expected)
-        if isinstance(msg, expected) or type(msg).__name__ == "ErrorReply":
-            return msg
-        last = msg
-    return last
-
-
-def ask(command: str, session: Any, key: str, message: Any, expected: type, timeout: float) -> Any:
-    """``request`` with the CLI's error handling: the reply, or the exit code once reported.
-
-    Nobody answering and unreadable replies exit 1; an ``ErrorReply`` exits as ``error_code``.
-    """
-    from protocol import ErrorReply
-
-    reply = request(session, key, message, expected, timeout)
-    if reply is None:
-        return fail(command, 1, f"no reasoner answered on {key} within {timeout:g} s")
-    if isinstance(reply, ErrorReply):
-        return error_code(command, reply)
-    if not isinstance(reply, expected):
-        return fail(command, 1, f"unreadable reply: {reply}")
-    return reply
-
-
-def open_client(args: argparse.Namespace) -> Any:
-    """Open the client session (a context manager that always closes)."""
-    from protocol.session import open_session
-
-    return open_session(connect=client_endpoints(args), config_file=args.zenoh_config)
 
 
 def read_facts(path: str) -> list[str]:
@@ -157,16 +52,9 @@ def read_facts(path: str) -> list[str]:
     raise ValueError(f"{path}: expected a JSON list of literals or an object of literals")
 
 
-def error_code(command: str, err: Any) -> int:
-    """Print an ``ErrorReply`` and its diagnostics; 2 for a wrong request, 1 otherwise."""
-    for d in err.diagnostics:
-        print(d, file=sys.stderr)
-    code = 2 if err.code in REQUEST_ERRORS else 1
-    return fail(command, code, f"{err.code}: {err.message}")
-
-
 def run(args: argparse.Namespace) -> int:
     """Query, print; 1 when no reasoner answers, 2 for an unknown theory or bad facts."""
+    from kbs.commands.common import ask, fail, open_client
     from protocol import ExplainRequest, InferReply, InferRequest, keys
     from protocol.keys import BadName, check_name
     from reasoner import TheoryError, parse_literal

@@ -20,52 +20,21 @@ import argparse
 import sys
 
 
+def parents() -> list[argparse.ArgumentParser]:
+    """Facts, questions and options, shared with ``kbs query`` (kbs/commands/common.py)."""
+    from kbs.commands.common import inference_parent
+
+    return [inference_parent(local=True)]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The `kbs reason` options (see the module docstring)."""
+    """The `kbs reason` options of its own (see the module docstring)."""
     parser.add_argument("theory", metavar="THEORY", help="theory file (.dfl)")
     parser.add_argument("more", metavar="MORE_FILES", nargs="*", help="more rule or fact files")
-    parser.add_argument(
-        "--fact",
-        action="append",
-        default=[],
-        metavar="LITERAL",
-        help="a strict fact for this run, e.g. 'near(cup,bowl)'; a negated one as "
-        "--fact=-isTilted(cup) (repeatable)",
-    )
-    parser.add_argument(
-        "--ambiguity",
-        choices=("blocking", "propagating"),
-        default="propagating",
-        help="ambiguity blocking or propagating (default: propagating)",
-    )
-    parser.add_argument(
-        "--team-defeat", choices=("on", "off"), default="on", help="team defeat (default: on)"
-    )
-    parser.add_argument(
-        "--well-founded",
-        choices=("on", "off"),
-        default="on",
-        help="well-founded loop detection (default: on)",
-    )
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument(
-        "--explain",
-        metavar="LITERAL",
-        action="append",
-        default=[],
-        help="explain why LITERAL has its tags (repeatable)",
-    )
     parser.add_argument(
         "--dot",
         metavar="FILE",
         help="write the proof graph of the --explain literal(s) as Graphviz DOT",
-    )
-    parser.add_argument(
-        "--ask",
-        metavar="PATTERN",
-        action="append",
-        default=[],
-        help="pattern query with ?variables, e.g. 'canPourTo(?s,cup)' (repeatable)",
     )
     parser.add_argument(
         "--strict",

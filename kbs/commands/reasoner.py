@@ -23,61 +23,37 @@ within a second. With no endpoint given it listens on tcp/127.0.0.1:7447.
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 
-#: Where the reasoner listens when no endpoint, config file or KBS_LISTEN/KBS_CONNECT is given.
-DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+
+def parents() -> list[argparse.ArgumentParser]:
+    """The shared flags ``kbs reasoner`` takes (kbs/commands/common.py)."""
+    from kbs.commands.common import id_parent, logging_parent, zenoh_parent
+    from protocol.session import REASONER_ENDPOINT
+
+    return [id_parent(), logging_parent(), zenoh_parent(listen=REASONER_ENDPOINT)]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``kbs reasoner``."""
-    from protocol.session import add_zenoh_arguments
+    """Arguments of ``kbs reasoner`` of its own."""
+    from kbs.commands.common import add_on_off, add_toggle
 
     parser.add_argument("--theories", required=True, metavar="DIR", help="folder of *.dfl files")
-    parser.add_argument(
-        "--remote-swap",
-        choices=("on", "off"),
-        default="on",
-        help="accept new theory sources over the bus (default: on)",
-    )
-    parser.add_argument("--id", default="0", help="instance id of the liveliness token")
+    add_on_off(parser, "--remote-swap", "accept new theory sources over the bus")
     parser.add_argument(
         "--workers", type=int, default=2, help="threads answering inference queries (default 2)"
     )
-    parser.add_argument(
-        "--no-watch", action="store_true", help="do not watch DIR for changed files"
-    )
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
-    add_zenoh_arguments(parser)
-
-
-def default_endpoints(args: argparse.Namespace) -> list[str]:
-    """``--listen`` endpoints, or the default one when nothing else configures the session."""
-    import os
-
-    from protocol.session import ENV_CONFIG, ENV_CONNECT, ENV_LISTEN
-
-    if args.listen or args.connect or args.zenoh_config:
-        return list(args.listen or [])
-    if any(os.environ.get(v) for v in (ENV_CONFIG, ENV_CONNECT, ENV_LISTEN)):
-        return []
-    return [DEFAULT_LISTEN]
+    add_toggle(parser, "--watch", "watch DIR for changed files (--no-watch: load them once)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Serve until SIGTERM or SIGINT; 2 when DIR or the id is unusable, 1 when Zenoh fails."""
-    import signal
-    import threading
+    import contextlib
     from pathlib import Path
 
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO,
-        format="%(asctime)s %(name)s %(levelname)s %(message)s",
-        stream=sys.stderr,
-    )
     from protocol.keys import BadName, check_name
-    from protocol.session import open_session
+    from protocol.lifecycle import stop_on_signals
+    from protocol.session import REASONER_ENDPOINT, session_from_args
     from reasoner.service import ServiceOptions, serve
 
     folder = Path(args.theories)
@@ -89,27 +65,18 @@ def run(args: argparse.Namespace) -> int:
     except BadName as exc:
         print(f"kbs reasoner: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     options = ServiceOptions(
         theories=folder,
         ident=ident,
         remote_swap=args.remote_swap == "on",
         workers=max(1, args.workers),
-        watch=not args.no_watch,
+        watch=args.watch,
     )
-    import contextlib
-
     with contextlib.ExitStack() as stack:
         try:
-            session = stack.enter_context(
-                open_session(
-                    listen=default_endpoints(args),
-                    connect=args.connect or (),
-                    config_file=args.zenoh_config,
-                )
-            )
+            # the well-known endpoint when nothing else configures the session: clients find it
+            session = stack.enter_context(session_from_args(args, default_listen=REASONER_ENDPOINT))
         except Exception as exc:  # zenoh.ZError on a bad endpoint or config file
             print(f"kbs reasoner: cannot open the Zenoh session: {exc}", file=sys.stderr)
             return 1

@@ -16,27 +16,19 @@ from __future__ import annotations
 import argparse
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``kbs sim``."""
-    from protocol.session import add_zenoh_arguments
+def parents() -> list[argparse.ArgumentParser]:
+    """The shared flags ``kbs sim`` takes (kbs/commands/common.py)."""
+    from kbs.commands.common import clock_parent, logging_parent, robot_parent, zenoh_parent
 
+    # Lockstep by default: a run is then the same for the same seed, and a controller that is
+    # slower than real time still sees every state; --realtime for a viewer or a live demo.
+    return [robot_parent(), clock_parent(True), logging_parent(), zenoh_parent()]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``kbs sim`` of its own."""
     parser.add_argument("--scene", choices=("pour", "drain", "scrape"), default="pour")
-    parser.add_argument("--robot", choices=("pr2", "tiago"), default="pr2")
     parser.add_argument("--seed", type=int, default=0, help="scene seed (start pose, jitter)")
-    mode = parser.add_mutually_exclusive_group()
-    mode.add_argument(
-        "--lockstep",
-        dest="lockstep",
-        action="store_true",
-        default=True,
-        help="advance only when the command for the current state arrived (default)",
-    )
-    mode.add_argument(
-        "--realtime",
-        dest="lockstep",
-        action="store_false",
-        help="advance with the wall clock, using the latest command",
-    )
     parser.add_argument("--rate", type=float, default=50.0, help="control rate in Hz (default 50)")
     parser.add_argument(
         "--friction",
@@ -69,8 +61,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="record offscreen: PNG directory, .gif, or .mp4 (ffmpeg)",
     )
     parser.add_argument("--record-fps", type=float, default=10.0)
-    parser.add_argument("--log-level", default="INFO")
-    add_zenoh_arguments(parser)
 
 
 def scene_config(args: argparse.Namespace):
@@ -98,19 +88,14 @@ def run(args: argparse.Namespace) -> int:
     """Build the scene, open the session and serve until stopped."""
     import logging
     import os
-    import signal
     import sys
 
-    logging.basicConfig(
-        level=args.log_level.upper(),
-        stream=sys.stderr,
-        format="%(asctime)s %(name)s %(levelname)s %(message)s",
-    )
     log = logging.getLogger("kbs.sim")
     if args.record:
         from sim.render import ensure_gl_backend
 
         ensure_gl_backend()  # before mujoco is imported: it reads MUJOCO_GL once
+    from protocol.lifecycle import stop_on_signals
     from protocol.session import session_from_args
     from sim.scenes import build_scene
     from sim.service import ServiceOptions, SimService
@@ -147,12 +132,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with session_from_args(args) as session:
             service = SimService(world, session, opts, recorder=recorder, viewer=viewer)
-
-            def stop(signum, frame):  # noqa: ARG001 - signal handler signature
-                service.stop_event.set()
-
-            signal.signal(signal.SIGTERM, stop)
-            signal.signal(signal.SIGINT, stop)
+            stop_on_signals(service.stop_event)
             try:
                 return service.run()
             finally:

@@ -18,18 +18,22 @@ import argparse
 import sys
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``kbs swap``."""
-    from kbs.commands.query import add_client_arguments
+def parents() -> list[argparse.ArgumentParser]:
+    """The shared flags ``kbs swap`` takes: a reasoner client's."""
+    from kbs.commands.common import client_parent
 
+    return [client_parent()]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``kbs swap`` of its own."""
     parser.add_argument("theory", metavar="THEORY", help="name of the theory to replace")
     parser.add_argument("file", metavar="FILE", help="the new source (.dfl)")
-    add_client_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Swap; print the version or the diagnostics."""
-    from kbs.commands.query import ask, fail, open_client
+    from kbs.commands.common import ask, fail, open_client
     from protocol import ProtocolError, SwapReply, SwapRequest, keys
     from protocol.keys import BadName, check_name
 

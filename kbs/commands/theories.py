@@ -18,17 +18,21 @@ import json
 import sys
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``kbs theories``."""
-    from kbs.commands.query import add_client_arguments
+def parents() -> list[argparse.ArgumentParser]:
+    """The shared flags ``kbs theories`` takes: a reasoner client's."""
+    from kbs.commands.common import client_parent
 
+    return [client_parent()]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``kbs theories`` of its own."""
     parser.add_argument("--json", action="store_true", help="print a JSON list")
-    add_client_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Ask kbs/reasoner/theories and print the list; 1 when nobody answers."""
-    from kbs.commands.query import ask, open_client
+    from kbs.commands.common import ask, open_client
     from protocol import TheoryList, keys
 
     with open_client(args) as session:

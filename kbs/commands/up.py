@@ -18,44 +18,24 @@ import sys
 from pathlib import Path
 
 
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options shared by `kbs up` and `kbs demo`."""
-    from kbs.launcher import REPO
+def parents() -> list[argparse.ArgumentParser]:
+    """The shared flags of `kbs up` and `kbs demo` (kbs/commands/common.py)."""
+    from kbs.commands.common import clock_parent, episode_parent, robot_parent
 
-    parser.add_argument("--robot", default="pr2", choices=("pr2", "tiago"))
-    parser.add_argument("--theory", help="theory name (default: the task's own)")
-    parser.add_argument(
-        "--theories",
-        type=Path,
-        default=REPO / "theories",
-        help="folder of *.dfl theories the reasoner serves (default: theories/)",
-    )
+    # No fixed clock default (config_from_args decides): lockstep, so that a run reruns bit for
+    # bit from its seed; but realtime with --view, as someone watching wants the wall clock's
+    # pace, not the loop's.
+    return [robot_parent(), episode_parent(), clock_parent(None)]
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of `kbs up` and `kbs demo` of their own."""
     parser.add_argument("--goal", type=float, help="goal count (default: the task's)")
     parser.add_argument("--seed", type=int, default=0, help="start pose and sim seed")
     parser.add_argument("--friction", type=float, help="particle sliding friction (paper: 1, 3)")
-    mode = parser.add_mutually_exclusive_group()
-    mode.add_argument(
-        "--lockstep",
-        dest="lockstep",
-        action="store_true",
-        default=None,
-        help="advance sim time only when each command arrived (default)",
-    )
-    mode.add_argument(
-        "--realtime",
-        dest="lockstep",
-        action="store_false",
-        help="sim paced by the wall clock; default with --view",
-    )
     parser.add_argument(
         "--view", action="store_true", help="open MuJoCo's viewer (needs a display)"
     )
-    parser.add_argument(
-        "--max-sim-s",
-        type=float,
-        help="sim-time budget (s) (default: pour 180, drain 600, scrape 180)",
-    )
-    parser.add_argument("--max-wall-s", type=float, default=1800.0, help="wall-time budget (s)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="write the outcome as JSON")
     parser.add_argument(
         "--journal",
@@ -67,7 +47,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of `kbs up`."""
+    """Arguments of `kbs up` of its own."""
     parser.add_argument("task", choices=("pour", "drain", "scrape"))
     add_run_arguments(parser)
 
