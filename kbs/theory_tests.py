@@ -2,7 +2,7 @@
 
 A theory author writes, beside a theory, a TOML file of named situations (snapshots of a task):
 the facts SEMINT would send in that situation and the primitives and queries the theory must
-conclude. The same files run under pytest (``theories/test_theories.py``) and from the command
+conclude. The same files run under pytest (``tests/theories/test_theories.py``) and from the command
 line (``kbs test-theory``). The format (all paths relative to the TOML file)::
 
     theory = "../pour.dfl"            # or a list of files, loaded together

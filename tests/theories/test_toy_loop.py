@@ -21,11 +21,9 @@ from pathlib import Path
 
 import pytest
 
-reasoner = pytest.importorskip("reasoner", reason="the reasoner package is not importable")
-if not hasattr(reasoner, "load_theory"):
-    pytest.skip("reasoner.load_theory is not available yet", allow_module_level=True)
+import reasoner
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[2] / "theories"  # the theory files
 DT = 0.1  # s per reasoning cycle (10 Hz)
 ALPHA, BETA, GAMMA = 0.02, 0.03, 1.0  # eq. (1) gains, paper 6.1
 TOTAL = 140  # particles in the cup (paper 6.2)

@@ -14,15 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-reasoner = pytest.importorskip("reasoner", reason="the reasoner package is not importable")
-pytest.importorskip("mujoco", reason="MuJoCo is not installed")
-scenes = pytest.importorskip("sim.scenes", reason="the sim scenes are not importable")
-sim_service = pytest.importorskip("sim.service", reason="the sim service is not importable")
-config = pytest.importorskip("controller.config", reason="the controller is not importable")
-adapter = pytest.importorskip("controller.semint.adapter")
-interpreter = pytest.importorskip("controller.semint.interpreter")
+import reasoner
+import sim.scenes as scenes
+import sim.service as sim_service
+from controller import config
+from controller.semint import adapter, interpreter
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[2] / "theories"  # the theory files
 
 #: (task, theory): every theory with the task config it runs under.
 CASES = [

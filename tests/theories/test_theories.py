@@ -13,20 +13,17 @@ from pathlib import Path
 
 import pytest
 
-reasoner = pytest.importorskip("reasoner", reason="the reasoner package is not importable")
-if not hasattr(reasoner, "load_theory"):  # the package exists before its API lands
-    pytest.skip("reasoner.load_theory is not available yet", allow_module_level=True)
-
-from controller.config import CONFIG_DIR, load_task  # noqa: E402
-from kbs.theory_tests import (  # noqa: E402
+import reasoner
+from controller.config import CONFIG_DIR, load_task
+from kbs.theory_tests import (
     SituationFileError,
     TheoryCache,
     load_suite,
     run_situation,
 )
 
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parent
+REPO = Path(__file__).resolve().parents[2]
+HERE = REPO / "theories"  # the theory files and their situation files
 SUITES = sorted((HERE / "tests").glob("*.toml"))
 THEORIES = sorted(HERE.glob("*.dfl"))
 
