@@ -169,8 +169,13 @@ class Decision(Message):
     timing: dict[str, float] = field(default_factory=dict)
     error: str | None = None
 
+    #: ``facts_seq`` of an error decision whose facts could not be read (no seq to echo).
+    UNREAD = -1
+
     def validate(self) -> None:
-        _clock(self.SCHEMA, self.t, seq=self.seq, facts_seq=self.facts_seq)
+        _clock(self.SCHEMA, self.t, seq=self.seq)
+        if self.facts_seq != self.UNREAD:
+            _clock(self.SCHEMA, self.t, facts_seq=self.facts_seq)
 
 
 @dataclass

@@ -139,6 +139,7 @@ def _semantic_cases() -> list[tuple[str, str, Any]]:
     out += [
         ("Command", "state_seq", -5),
         ("Decision", "facts_seq", big),
+        ("Decision", "facts_seq", -2),  # -1 alone means "facts unread"
         ("State", "q", p.pack_array([_NAN, 0.0])),
         ("State", "qd", p.pack_array([0.0, _INF])),
         ("State", "q", p.pack_array([0.0])),  # one value for two joints
@@ -220,3 +221,8 @@ def test_any_value_in_any_field_decodes_or_is_refused(name: str, data: st.DataOb
             assert math.isfinite(v), f"{name}.{f.name} let {v} through"
         if isinstance(v, np.ndarray) and v.dtype.kind == "f":
             assert np.all(np.isfinite(v)), f"{name}.{f.name} let a non-finite array through"
+
+
+def test_an_error_decision_for_unread_facts_says_so_with_facts_seq_minus_one() -> None:
+    d = dataclasses.replace(EXAMPLES["Decision"], facts_seq=p.Decision.UNREAD, error="not_msgpack")
+    assert p.decode(d.encode(), p.Decision).facts_seq == -1
