@@ -22,6 +22,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("query", "query", "remote inference on a running reasoner"),
     ("theories", "theories", "list the theories a running reasoner serves"),
     ("swap", "swap", "send a new source text for a theory to a running reasoner"),
+    ("certs", "certs", "make a local CA and per-identity certificates for the secure profile"),
     ("sim", "sim", "run a MuJoCo scene (pour, drain, scrape) as a service"),
     ("controller", "controller", "run the knowledge-based servoing controller as a service"),
     ("up", "up", "start reasoner, sim and controller together and follow the task"),
