@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Sequence
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import msgpack
 
@@ -24,6 +24,9 @@ from protocol.session import (
     open_session,
     payload_bytes,
 )
+
+if TYPE_CHECKING:
+    from protocol.secure import Profile
 
 T = TypeVar("T")
 
@@ -111,11 +114,12 @@ def call(session: Any, key: str, message: Any, expected: type[T], timeout: float
 
 
 def open_client(
-    connect: Sequence[str] = (), config_file: str | None = None
+    connect: Sequence[str] = (), config_file: str | None = None, secure: Profile | None = None
 ) -> contextlib.AbstractContextManager[Any]:
     """A client session (closes always): ``connect``, else ``REASONER_ENDPOINT`` when no config
-    file or ``KBS_CONNECT``/``ZENOH_CONFIG`` says where the reasoner is."""
+    file or ``KBS_CONNECT``/``ZENOH_CONFIG`` says where the reasoner is; ``secure``: on that
+    identity's secure profile."""
     listen, connect = default_endpoints(
         connect=connect, config_file=config_file, default_connect=REASONER_ENDPOINT
     )
-    return open_session(listen=listen, connect=connect, config_file=config_file)
+    return open_session(listen=listen, connect=connect, config_file=config_file, secure=secure)

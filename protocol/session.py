@@ -12,6 +12,9 @@ Environment defaults for containers: ``KBS_LISTEN`` and ``KBS_CONNECT`` (comma s
 The reasoner is the well-known meeting point: told nothing, it listens on ``REASONER_ENDPOINT``
 and the clients (``kbs query``, ``kbs theories``, ``kbs swap``) connect there. Every endpoint
 default of kbs is defined here, once; the flags themselves are declared in ``kbs.commands.common``.
+
+With ``--secure DIR`` (or ``KBS_SECURE_DIR``) a session is on the secure profile instead: TLS with
+mutual authentication and access control by identity (``protocol.secure``).
 """
 
 from __future__ import annotations
@@ -22,7 +25,10 @@ import json
 import os
 import socket
 from collections.abc import Iterator, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from protocol.secure import Profile
 
 ENV_CONFIG = "ZENOH_CONFIG"
 ENV_LISTEN = "KBS_LISTEN"
@@ -51,9 +57,15 @@ def _split_env(name: str) -> list[str]:
 
 
 def config_dict(
-    listen: Sequence[str] = (), connect: Sequence[str] = (), timestamping: bool = False
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    timestamping: bool = False,
+    secure: Profile | None = None,
 ) -> dict[str, Any]:
-    """The JSON5 config of a kbs peer: given endpoints (or ``DEFAULT_LISTEN``), no multicast."""
+    """The JSON5 config of a kbs peer: given endpoints (or ``DEFAULT_LISTEN``), no multicast.
+
+    With ``secure``, on that identity's secure profile (TLS endpoints, mTLS, access control).
+    """
     cfg: dict[str, Any] = {
         "mode": "peer",
         "listen": {"endpoints": list(listen) or [DEFAULT_LISTEN]},
@@ -62,6 +74,10 @@ def config_dict(
     }
     if timestamping:
         cfg["timestamping"] = {"enabled": True}
+    if secure is not None:
+        from protocol.secure import apply
+
+        cfg = apply(cfg, secure)
     return cfg
 
 
@@ -70,11 +86,12 @@ def make_config(
     connect: Sequence[str] = (),
     config_file: str | None = None,
     timestamping: bool = False,
+    secure: Profile | None = None,
 ) -> Any:
     """Build a ``zenoh.Config``: a config file (argument or ``ZENOH_CONFIG``) or the kbs default.
 
     Endpoints given here (or in ``KBS_LISTEN``/``KBS_CONNECT`` when none are given) are set on
-    top of the file's.
+    top of the file's; ``secure`` then puts the result on that secure profile.
     """
     import zenoh
 
@@ -89,8 +106,12 @@ def make_config(
             cfg.insert_json5("connect/endpoints", json.dumps(connect))
         if timestamping:
             cfg.insert_json5("timestamping/enabled", "true")
+        if secure is not None:
+            from protocol.secure import apply_to_config
+
+            apply_to_config(cfg, secure)
         return cfg
-    return zenoh.Config.from_json5(json.dumps(config_dict(listen, connect, timestamping)))
+    return zenoh.Config.from_json5(json.dumps(config_dict(listen, connect, timestamping, secure)))
 
 
 @contextlib.contextmanager
@@ -99,11 +120,12 @@ def open_session(
     connect: Sequence[str] = (),
     config_file: str | None = None,
     timestamping: bool = False,
+    secure: Profile | None = None,
 ) -> Iterator[Any]:
     """Open a Zenoh session and always close it (an unclosed session hangs the process at exit)."""
     import zenoh
 
-    session = zenoh.open(make_config(listen, connect, config_file, timestamping))
+    session = zenoh.open(make_config(listen, connect, config_file, timestamping, secure))
     try:
         yield session
     finally:
@@ -141,7 +163,7 @@ def default_endpoints(
 def session_from_args(
     args: argparse.Namespace, default_listen: str | None = None
 ) -> contextlib.AbstractContextManager[Any]:
-    """Open a session from a command's ``--listen/--connect/--zenoh-config`` arguments.
+    """Open a session from a command's ``--listen/--connect/--zenoh-config/--secure`` arguments.
 
     ``default_listen``: see :func:`default_endpoints` (the reasoner passes ``REASONER_ENDPOINT``;
     the other services leave it to ``DEFAULT_LISTEN``).
@@ -153,7 +175,11 @@ def session_from_args(
         config_file,
         default_listen=default_listen,
     )
-    return open_session(listen=listen, connect=connect, config_file=config_file)
+    from protocol.secure import profile_from_args
+
+    return open_session(
+        listen=listen, connect=connect, config_file=config_file, secure=profile_from_args(args)
+    )
 
 
 def encoding(schema: str) -> Any:

@@ -36,7 +36,8 @@ def _parent() -> argparse.ArgumentParser:
 def zenoh_parent(
     listen: str | None = "a free loopback port", connect: str = "a peer or router"
 ) -> argparse.ArgumentParser:
-    """``--listen EP``, ``--connect EP`` (both repeatable) and ``--zenoh-config FILE``.
+    """``--listen EP``, ``--connect EP`` (both repeatable), ``--zenoh-config FILE``, and the secure
+    profile's ``--secure DIR`` and ``--identity NAME`` (``protocol.secure``).
 
     ``listen`` says in the help where the command listens when not told (None: no ``--listen``,
     for a client); ``connect`` what it connects to. The defaults themselves are in protocol.session.
@@ -54,6 +55,9 @@ def zenoh_parent(
     g.add_argument(
         "--zenoh-config", metavar="FILE", help=f"Zenoh config file (default: ${ENV_CONFIG})"
     )
+    from protocol.secure import add_secure_arguments
+
+    add_secure_arguments(g)
     return p
 
 
@@ -269,7 +273,9 @@ def ask(
 
 
 def open_client(args: argparse.Namespace) -> Any:
-    """The client session of a command's ``--connect``/``--zenoh-config`` (always closes)."""
+    """The client session of a command's ``--connect``/``--zenoh-config``/``--secure`` (always
+    closes)."""
     from protocol.client import open_client as _open
+    from protocol.secure import profile_from_args
 
-    return _open(args.connect or (), args.zenoh_config)
+    return _open(args.connect or (), args.zenoh_config, profile_from_args(args))
