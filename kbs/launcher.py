@@ -47,6 +47,8 @@ class RunConfig:
     log_dir: Path | None = None
     extra_sim_args: tuple[str, ...] = ()
     extra_controller_args: tuple[str, ...] = ()
+    #: cert folder of the secure profile (``kbs certs``): TLS, mTLS and access control
+    secure: Path | None = None
 
     @property
     def theory_name(self) -> str:
@@ -118,6 +120,9 @@ def child_commands(cfg: RunConfig, endpoint: str) -> dict[str, list[str]]:
     if cfg.goal is not None:
         ctl += ["--goal", str(cfg.goal)]
     reasoner = ["reasoner", "--theories", str(cfg.theories_dir), "--listen", endpoint]
+    if cfg.secure is not None:  # each service uses its own identity from the folder
+        for cmd in (sim, ctl, reasoner):
+            cmd += ["--secure", str(cfg.secure)]
     return {
         "reasoner": _kbs(*reasoner),
         "sim": _kbs(*sim, *cfg.extra_sim_args),
@@ -141,13 +146,15 @@ class Launcher:
     # -- processes ---------------------------------------------------------------------------
 
     def _start(self, endpoint: str) -> None:
+        from protocol.secure import ENV_IDENTITY, ENV_SECURE
         from protocol.session import ENV_CONFIG
 
         log_dir = self.cfg.log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / "kbs-runs"
         log_dir = log_dir / f"{self.cfg.task}-{self.cfg.seed}-{os.getpid()}-{int(time.time())}"
         log_dir.mkdir(parents=True, exist_ok=True)
         env = dict(os.environ)
-        env.pop(ENV_CONFIG, None)  # the local bus is self-contained
+        for name in (ENV_CONFIG, ENV_SECURE, ENV_IDENTITY):
+            env.pop(name, None)  # the local bus is self-contained
         env.setdefault("MUJOCO_GL", "osmesa")
         env["PYTHONUNBUFFERED"] = "1"
         die_with_us = _death_signal()
@@ -201,9 +208,14 @@ class Launcher:
         """Run one closed-loop episode to its end and return what happened."""
         from protocol import keys
         from protocol.lifecycle import STOP_SIGNALS, stop_on_signals
+        from protocol.secure import Profile, tls_endpoint
         from protocol.session import alive_peers, free_port, loopback, open_session
 
         endpoint = self.endpoint = loopback(free_port())
+        secure = None
+        if self.cfg.secure is not None:  # the launcher follows the run as a read-only viewer
+            secure = Profile(self.cfg.secure, "viewer")
+            endpoint = self.endpoint = tls_endpoint(endpoint)
         start_wall = time.monotonic()
         follow = _Follower(self.cfg, self.on_event)
         ended, message = "timeout", ""
@@ -214,7 +226,7 @@ class Launcher:
         r = self.cfg.robot
         try:
             self._start(endpoint)
-            with open_session(connect=[endpoint]) as session:
+            with open_session(connect=[endpoint], secure=secure) as session:
                 put = self._events.put
                 subs = [
                     session.declare_subscriber(
@@ -245,9 +257,12 @@ class Launcher:
                     message = f"no liveliness token from: {', '.join(sorted(waiting))}"
                     raise _Stop()
                 self.ready.set()
+                attach = f"--secure {self.cfg.secure} " if self.cfg.secure else ""
                 self.on_event(
                     TraceEvent(
-                        0.0, "bus", f"{endpoint} (attach: kbs theories --connect {endpoint})"
+                        0.0,
+                        "bus",
+                        f"{endpoint} (attach: kbs theories {attach}--connect {endpoint})",
                     )
                 )
                 while not self._interrupted:

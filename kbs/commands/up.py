@@ -48,8 +48,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of `kbs up` of its own."""
+    from protocol.secure import add_secure_arguments
+
     parser.add_argument("task", choices=("pour", "drain", "scrape"))
     add_run_arguments(parser)
+    add_secure_arguments(parser, identity=False)
 
 
 def config_from_args(args: argparse.Namespace, task: str):
@@ -72,6 +75,7 @@ def config_from_args(args: argparse.Namespace, task: str):
         theories_dir=args.theories,
         max_sim_s=args.max_sim_s or DEFAULT_MAX_SIM_S[task],
         max_wall_s=args.max_wall_s,
+        secure=getattr(args, "secure", None),
     )
 
 
@@ -89,6 +93,14 @@ def run(args: argparse.Namespace) -> int:
     if not cfg.theories_dir.is_dir():
         print(f"kbs up: no theory folder {cfg.theories_dir}", file=sys.stderr)
         return 2
+    if cfg.secure is not None:
+        from protocol.secure import SecureError, check_folder
+
+        try:
+            check_folder(cfg.secure, ("reasoner", "sim", "controller", "viewer"))
+        except SecureError as exc:
+            print(f"kbs up: --secure: {exc}", file=sys.stderr)
+            return 2
     print(
         f"kbs up {cfg.task}: robot {cfg.robot}, theory {cfg.theory_name}, seed {cfg.seed}, "
         f"{'lockstep' if cfg.lockstep else 'realtime'}",
