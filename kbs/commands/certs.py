@@ -8,15 +8,16 @@ Writes into DIR (created with mode 0700):
 The identities are the three services (reasoner, sim, controller) and the two client roles
 (operator: may hot-swap theories; viewer: read only); see protocol/README.md for who may do
 what. Each certificate is for both sides of a TLS link (serverAuth and clientAuth) and names
-DNS:<identity>, DNS:localhost and IP:127.0.0.1, plus every --host (a DNS name or an IP address)
-so peers that connect to it by that name can verify it. Keys are EC P-256, mode 0600.
+DNS:<identity>, DNS:localhost and IP:127.0.0.1, plus every --host (a DNS name or an IP address;
+IDENTITY=NAME for one identity's certificate only) so peers that connect to it by that name can
+verify it. Keys are EC P-256, mode 0600.
 
 Run it again and it reuses the CA and every certificate that still verifies against it and
 already names the requested hosts; --force makes a new CA and reissues everything. Needs the
 `openssl` command line tool.
 
   kbs certs certs/
-  kbs certs certs/ --services reasoner,sim,controller --host reasoner --host 10.0.0.2
+  kbs certs certs/ --host 10.0.0.2 --host sim=sim.lab --host controller=robot1.lab
   kbs reasoner --theories theories --secure certs/ --listen tls/127.0.0.1:7447
 """
 
@@ -55,8 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--host",
         action="append",
         default=[],
-        metavar="NAME|IP",
-        help="another DNS name or IP address every certificate is valid for (repeatable)",
+        metavar="[IDENTITY=]NAME",
+        help="another DNS name or IP address the certificates are valid for; with IDENTITY=, "
+        "only that identity's (repeatable)",
     )
     parser.add_argument(
         "--days", type=int, default=825, help="validity of new certificates (default 825)"
@@ -146,6 +148,17 @@ def _issue(folder: Path, identity: str, hosts: Sequence[str], days: int) -> None
         )  # fmt: skip
 
 
+def _san(printed: str) -> str:
+    """An entry as ``openssl x509 -ext`` prints it, in :func:`san_entries`' spelling."""
+    kind, _, value = printed.strip().partition(":")
+    if kind == "IP Address":
+        try:
+            return f"IP:{ipaddress.ip_address(value.strip())}"
+        except ValueError:
+            return printed.strip()
+    return printed.strip()
+
+
 def _still_good(folder: Path, identity: str, hosts: Sequence[str]) -> bool:
     """The identity's key and certificate exist, verify against the CA and name every host."""
     key, crt = folder / f"{identity}.key", folder / f"{identity}.crt"
@@ -158,9 +171,21 @@ def _still_good(folder: Path, identity: str, hosts: Sequence[str]) -> bool:
         key_pub = _run("pkey", "-in", str(key), "-pubout")
     except CertError:
         return False
-    names = {s.strip().replace("IP Address:", "IP:") for s in text.replace("\n", ",").split(",")}
+    names = {_san(s) for s in text.replace("\n", ",").split(",")}
     wanted = set(san_entries(identity, hosts))
     return f"CN={identity}" in text.replace(" ", "") and wanted <= names and cert_pub == key_pub
+
+
+def hosts_of(identity: str, hosts: Sequence[str]) -> list[str]:
+    """The ``--host`` values that apply to ``identity``: plain ones and ``identity=NAME`` ones."""
+    out = []
+    for h in hosts:
+        who, sep, name = h.partition("=")
+        if not sep:
+            out.append(h)
+        elif who == identity:
+            out.append(name)
+    return out
 
 
 def generate(
@@ -172,12 +197,17 @@ def generate(
 ) -> dict[str, str]:
     """Make (or complete) the cert folder; returns what was done per file stem (for the log).
 
-    Existing CA kept unless ``force``; an identity's pair is kept when :func:`_still_good`.
+    ``hosts`` are extra names for every certificate, or ``identity=name`` for one. Existing CA
+    kept unless ``force``; an identity's pair is kept when :func:`_still_good`.
     """
     from protocol.keys import check_name
 
     for ident in identities:
         check_name(ident, "identity")
+    for h in hosts:
+        name = h.partition("=")[2] if "=" in h else h
+        if not name.strip() or any(c in h for c in ", /"):
+            raise CertError(f"--host {h!r}: expected NAME, an IP address or IDENTITY=NAME")
     if days < 1:
         raise CertError("--days must be at least 1")
     _openssl()
@@ -191,10 +221,11 @@ def generate(
     else:
         done["ca"] = "kept"
     for ident in identities:
-        if not force and _still_good(folder, ident, hosts):
+        mine = hosts_of(ident, hosts)
+        if not force and _still_good(folder, ident, mine):
             done[ident] = "kept"
         else:
-            _issue(folder, ident, hosts, days)
+            _issue(folder, ident, mine, days)
             done[ident] = "new"
     return done
 
