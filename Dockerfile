@@ -1,7 +1,7 @@
 # One image for the three kbs services (reasoner, sim, controller); the command picks the role.
 FROM python:3.11-slim
 RUN apt-get update \
- && apt-get install -y --no-install-recommends libosmesa6 libgl1 graphviz \
+ && apt-get install -y --no-install-recommends libosmesa6 libgl1 graphviz openssl \
  && rm -rf /var/lib/apt/lists/*
 RUN pip install --no-cache-dir uv
 WORKDIR /kbs
