@@ -8,6 +8,7 @@ cleanly on completion, on Ctrl-C or when a child crashes, and prints the outcome
 Examples:
   kbs up pour --goal 40 --seed 3
   kbs up drain --realtime --view
+  kbs up pour --secure certs/      # on TLS with access control (certificates: kbs certs certs/)
 """
 
 from __future__ import annotations
