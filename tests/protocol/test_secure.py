@@ -133,6 +133,13 @@ def test_a_missing_identity_ends_the_command_with_a_hint(certs: Path) -> None:
         kbs_main(["theories", "--secure", str(certs), "--identity", "nobody"])
 
 
+def test_kbs_up_checks_the_folder_before_starting_anything(tmp_path: Path, capsys) -> None:
+    generate(tmp_path / "c", ["reasoner", "sim"])  # no controller, no viewer
+    assert kbs_main(["up", "pour", "--secure", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert "controller.crt" in err and "kbs certs" in err
+
+
 def test_the_readme_shows_the_policy_that_is_enforced() -> None:
     readme = (REPO / "protocol" / "README.md").read_text()
     assert secure.policy_table() in readme
@@ -231,7 +238,7 @@ def test_a_peer_without_a_certificate_of_the_ca_cannot_join(bus: Bus, tmp_path: 
         "scouting": {"multicast": {"enabled": False}},
     }
     no_client_cert = json.loads(json.dumps(plain))
-    no_client_cert["listen"]["endpoints"] = []
+    no_client_cert["listen"]["endpoints"] = ["tcp/127.0.0.1:0"]  # it has no pair to serve TLS
     no_client_cert["connect"]["endpoints"] = [bus.endpoint]
     no_client_cert["transport"] = {
         "link": {"tls": {"root_ca_certificate": str(bus.certs / "ca.crt")}}
