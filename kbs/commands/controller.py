@@ -64,8 +64,9 @@ def run(args: argparse.Namespace) -> int:
     )
     from controller.config import load_task
     from controller.model import load_robot
-    from controller.service import ControllerService, Options, install_signal_handlers
+    from controller.service import ControllerService, Options
     from protocol.keys import BadName, check_name
+    from protocol.lifecycle import stop_on_signals
     from protocol.session import ENV_CONFIG, ENV_LISTEN, session_from_args
 
     try:
@@ -96,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         args.listen = ["tcp/127.0.0.1:0"]
     with session_from_args(args) as session:
         service = ControllerService(session, model, opts)
-        install_signal_handlers(service)
+        stop_on_signals(service.stop_event)
         try:
             return service.run()
         finally:

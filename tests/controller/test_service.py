@@ -1,11 +1,13 @@
 """The controller service loop on a fake bus: facts, decisions, safe stop, unknown primitives, done.
 
-The bus is replaced by an in-memory fake (this is the only place a mock is used); states are
-real ``protocol.State`` messages of the PR2 holding a cup of particles next to a bowl.
+The bus is replaced by an in-memory fake (subscribers are channels the test fills, publishers
+record); states are real ``protocol.State`` messages of the PR2 holding a cup of particles next
+to a bowl. ``test_loop.py`` drives the same rules on ``controller.loop`` without any bus.
 """
 
 from __future__ import annotations
 
+import collections
 import logging
 import time
 
@@ -16,14 +18,14 @@ import pytest
 protocol = pytest.importorskip("protocol.messages")
 from controller.config import load_task  # noqa: E402
 from controller.service import ControllerService, Options  # noqa: E402
-from protocol import Command, Decision, Facts, State, Status, decode  # noqa: E402
+from protocol import Command, Decision, Facts, State, Status, decode, keys  # noqa: E402
 
 ROBOT = "pr2"
 
 
 class _Entity:
-    def __init__(self, bus, key, cb=None):
-        self.bus, self.key, self.cb = bus, key, cb
+    def __init__(self, bus, key):
+        self.bus, self.key = bus, key
 
     def put(self, payload, encoding=None):
         self.bus.puts.append((self.key, payload))
@@ -32,16 +34,51 @@ class _Entity:
         pass
 
 
+class _Channel:
+    """Just enough of a Zenoh channel handler: a FIFO read with ``try_recv``."""
+
+    def __init__(self):
+        self.items: collections.deque = collections.deque()
+
+    def try_recv(self):
+        return self.items.popleft() if self.items else None
+
+
+class _Subscriber(_Entity):
+    def __init__(self, bus, key, handler):
+        super().__init__(bus, key)
+        self.asked, self.handler = handler, _Channel()  # the Zenoh handler it was declared with
+
+
+class _Payload:
+    def __init__(self, data: bytes):
+        self.data = data
+
+    def to_bytes(self) -> bytes:
+        return self.data
+
+
+class _Sample:
+    """A received sample: key, kind (put or delete) and payload."""
+
+    def __init__(self, key, kind="put", payload=b""):
+        import zenoh
+
+        self.key_expr = key
+        self.kind = zenoh.SampleKind.PUT if kind == "put" else zenoh.SampleKind.DELETE
+        self.payload = _Payload(payload)
+
+
 class FakeBus:
-    """Just enough of a Zenoh session: publishers record, subscribers keep their callbacks."""
+    """Just enough of a Zenoh session: publishers record, subscribers are channels to fill."""
 
     def __init__(self):
         self.puts: list[tuple[str, bytes]] = []
-        self.subs: dict[str, object] = {}
+        self.subs: dict[str, _Subscriber] = {}
 
-    def declare_subscriber(self, key, cb, history=False):
-        self.subs[key] = cb
-        return _Entity(self, key, cb)
+    def declare_subscriber(self, key, handler, history=False):
+        self.subs[key] = _Subscriber(self, key, handler)
+        return self.subs[key]
 
     def declare_publisher(self, key):
         return _Entity(self, key)
@@ -52,20 +89,21 @@ class FakeBus:
     def liveliness(self):
         return self
 
+    def deliver(self, key, sample):
+        """A sample arrives on the subscriber of ``key``."""
+        self.subs[key].handler.items.append(sample)
+
     def sent(self, suffix, cls):
         return [decode(p, cls) for k, p in self.puts if k.endswith(suffix)]
 
 
-class _Sample:
-    def __init__(self, key, kind):
-        import zenoh
-
-        self.key_expr = key
-        self.kind = zenoh.SampleKind.PUT if kind == "put" else zenoh.SampleKind.DELETE
-
-
 def reasoner_token(service, present: bool):
-    service.watch.on_sample(_Sample("kbs/alive/reasoner/r1", "put" if present else "delete"))
+    sample = _Sample("kbs/alive/reasoner/r1", "put" if present else "delete")
+    service.session.deliver(keys.alive_any("reasoner"), sample)
+
+
+def deliver(service, key, payload: bytes):
+    service.session.deliver(key, _Sample(key, "put", payload))
 
 
 def make_state(model, q, seq, t, cup_pose, bowl_pos, in_bowl=0):
@@ -126,7 +164,7 @@ def decide(service, facts_seq, perform, query=(), rules=None):
         query=list(query),
         rules=rules or {},
     )
-    service._decision_q.put(msg.encode())
+    deliver(service, keys.decision(ROBOT), msg.encode())
 
 
 def test_facts_on_reasoning_ticks_and_stop_before_the_first_decision(rig):
@@ -187,7 +225,7 @@ def test_safe_stop_after_three_silent_reasoner_periods(rig):
     service.handle(state(0, 0.0))
     decide(service, 1, ["moveLeft(cup)"])
     service.handle(state(1, 0.02))
-    service.loop.decision_wall = time.monotonic() - 0.31  # 3.1 periods of 0.1 s ago
+    service.loop.progress.decision_wall = time.monotonic() - 0.31  # 3.1 periods of 0.1 s ago
     service.handle(state(2, 0.04))
     last = bus.sent("/sim/command", Command)[-1]
     assert last.stop and "no decision for" in last.reason
@@ -240,7 +278,7 @@ def test_a_repeated_state_gets_the_same_answer_and_a_new_run_starts_over(rig):
     assert len(cmds) == 3 and cmds[1] == cmds[2]
     assert len(bus.sent("/facts", Facts)) == 1
     service.handle(state(0, 0.0))  # seq back to 0: a new run
-    assert len(bus.sent("/facts", Facts)) == 2 and service.loop.facts_seq == 1
+    assert len(bus.sent("/facts", Facts)) == 2 and service.loop.progress.facts_seq == 1
 
 
 def test_lockstep_safe_stop_when_the_decision_on_its_facts_never_comes(pr2, hold_q):
@@ -281,10 +319,10 @@ def test_a_state_it_cannot_use_is_reported_and_the_service_keeps_serving(rig):
     worker = threading.Thread(target=service.run)
     worker.start()
     try:
-        service._state_q.put(bad.encode())
+        deliver(service, keys.state(ROBOT), bad.encode())
         assert wait_until(failed) and "source" in failed()[0].reason
-        service._state_q.put(b"not msgpack at all")
-        service._state_q.put(state(1, 0.02).encode())
+        deliver(service, keys.state(ROBOT), b"not msgpack at all")
+        deliver(service, keys.state(ROBOT), state(1, 0.02).encode())
         assert wait_until(lambda: bus.sent("/sim/command", Command))
         assert bus.sent("/sim/command", Command)[-1].state_seq == 1  # the good state answered
     finally:
@@ -338,11 +376,11 @@ def test_done_short_of_the_goal_after_eleven_empty_decisions_upright(upright_rig
 def test_a_primitive_restarts_the_count_of_empty_decisions(upright_rig):
     service, bus, state = upright_rig
     assert run_empty(service, bus, state, periods=15, primitive_at=8) is None
-    assert service.loop.idle == 7  # decisions 9-15
+    assert service.loop.progress.idle == 7  # decisions 9-15
 
 
 def test_a_tilted_source_holding_still_is_not_done(rig):
     """A theory may hold a pouring angle with no primitive (pour_precise near the goal)."""
     service, bus, state = rig  # the rig's cup is tilted by 100 degrees
     assert run_empty(service, bus, state, periods=15, upright=False) is None
-    assert service.loop.idle == 0
+    assert service.loop.progress.idle == 0
