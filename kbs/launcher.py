@@ -12,7 +12,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
-import queue
 import signal
 import subprocess
 import sys
@@ -24,6 +23,14 @@ from typing import Any
 
 ROLES = ("reasoner", "sim", "controller")
 REPO = Path(__file__).resolve().parent.parent
+#: Samples of the run waiting for the follower. It reads one FIFO of every key of the robot, so
+#: it sees them in the order they arrived (a state published after the final status must not
+#: count) and every one of them (the journal looks up the measures of the state each facts came
+#: from). Deliberately large: the services publish about 150 samples a second and the launcher
+#: reads none while it waits for their liveliness tokens (up to two minutes); a full FIFO would
+#: block the launcher's Zenoh thread (the services' publishers would drop samples for the launcher
+#: rather than wait: Zenoh's default congestion control).
+FOLLOW_FIFO = 32768
 
 
 @dataclasses.dataclass
@@ -133,7 +140,6 @@ class Launcher:
         self.on_event = on_event or (lambda ev: None)
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.logs: dict[str, Path] = {}
-        self._events: queue.Queue[tuple[str, bytes]] = queue.Queue()
         self._interrupted = False
         self.endpoint: str | None = None  # the bus of the run, for observers such as tests
         self.ready = threading.Event()  # set once the three liveliness tokens are seen
@@ -199,8 +205,11 @@ class Launcher:
 
     def run(self) -> RunResult:
         """Run one closed-loop episode to its end and return what happened."""
+        import zenoh
+
         from protocol import keys
-        from protocol.session import alive_peers, free_port, loopback, open_session
+        from protocol.channels import drain, recv_within
+        from protocol.session import alive_peers, free_port, loopback, open_session, payload_bytes
 
         endpoint = self.endpoint = loopback(free_port())
         start_wall = time.monotonic()
@@ -220,21 +229,21 @@ class Launcher:
         try:
             self._start(endpoint)
             with open_session(connect=[endpoint]) as session:
-                put = self._events.put
-                subs = [
-                    session.declare_subscriber(
-                        keys.decision(r), lambda s: put(("decision", s.payload.to_bytes()))
-                    ),
-                    session.declare_subscriber(
-                        keys.status(r), lambda s: put(("status", s.payload.to_bytes()))
-                    ),
-                    session.declare_subscriber(
-                        keys.state(r), lambda s: put(("state", s.payload.to_bytes()))
-                    ),
-                    session.declare_subscriber(
-                        keys.facts(r), lambda s: put(("facts", s.payload.to_bytes()))
-                    ),
-                ]
+                kinds = {
+                    keys.decision(r): "decision",
+                    keys.status(r): "status",
+                    keys.state(r): "state",
+                    keys.facts(r): "facts",
+                }  # the robot's other keys (its commands) are not followed
+                sub = session.declare_subscriber(
+                    f"{keys.ROOT}/{r}/**", zenoh.handlers.FifoChannel(FOLLOW_FIFO)
+                )
+
+                def take(sample: Any) -> None:
+                    kind = kinds.get(str(sample.key_expr))
+                    if kind is not None:
+                        follow.handle(kind, payload_bytes(sample))
+
                 # wait for the three liveliness tokens
                 waiting = set(ROLES)
                 deadline = time.monotonic() + 120
@@ -259,26 +268,26 @@ class Launcher:
                     if time.monotonic() - start_wall > self.cfg.max_wall_s:
                         ended, message = "timeout", f"wall time above {self.cfg.max_wall_s} s"
                         break
-                    try:
-                        kind, payload = self._events.get(timeout=0.2)
-                    except queue.Empty:
+                    sample = recv_within(sub.handler, 0.2)
+                    if sample is None:
                         if (role := self._crashed()) is not None:
                             time.sleep(0.3)  # a last status may still be on its way
-                            while not self._events.empty() and follow.end is None:
-                                follow.handle(*self._events.get())
+                            for late in drain(sub.handler):
+                                take(late)
+                                if follow.end is not None:
+                                    break
                             if follow.end is None:
                                 raise _Crash(role) from None
                         else:
                             continue
                     else:
-                        follow.handle(kind, payload)
+                        take(sample)
                     if follow.end is not None:
                         ended, message = follow.end
                         break
                 else:
                     ended = "interrupted"
-                for sub in subs:
-                    sub.undeclare()
+                sub.undeclare()
         except _Crash as crash:
             ended = "crashed"
             code = self.procs[crash.role].returncode

@@ -1,7 +1,8 @@
 """The reasoner as a Zenoh service: queryables, the facts -> decision stream, hot swap, liveliness.
 
 Threads, and why (see ``protocol/README.md`` and the Zenoh notes: no reply is ever sent from a
-Zenoh callback; every queryable and subscriber is a channel read by a thread of ours):
+Zenoh callback; every queryable and subscriber is a Zenoh FIFO channel read by a thread of ours,
+the way ``protocol.channels`` says every service reads the bus):
 
 - one intake thread per queryable / subscriber, blocked in ``handler.recv()``. Cheap requests
   (list, get) are answered at once; inference, explanation and swap go to a bounded work queue
@@ -39,6 +40,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import zenoh
+
 from protocol import (
     Decision,
     ErrorReply,
@@ -57,6 +60,11 @@ log = logging.getLogger("kbs.reasoner.service")
 
 #: Robots whose decision counters and publishers are kept (beyond: forgotten, counters restart).
 MAX_ROBOTS = 1024
+#: Queries and samples waiting on each queryable and subscriber (Zenoh FIFO channels, the same
+#: size as Zenoh's default). Each intake thread empties its channel at once (into the latest-wins
+#: facts slots, the work queue, or a ``busy`` answer), so this never fills; a full one would
+#: block Zenoh's receiving thread rather than drop anything.
+INTAKE_FIFO = 256
 
 
 @dataclass
@@ -189,13 +197,14 @@ class ReasonerService:
         )
         s = self.session
         r = keys.REASONER
-        self._serve(s.declare_queryable(keys.THEORIES), self._q_list, inline=True)
-        self._serve(s.declare_queryable(f"{r}/theory/**"), self._q_theory, inline=True)
-        self._serve(s.declare_queryable(f"{r}/infer/**"), self._q_infer)
-        self._serve(s.declare_queryable(f"{r}/explain/**"), self._q_explain)
-        self._serve(s.declare_queryable(f"{r}/swap/**"), self._q_swap)
-        self._listen(s.declare_subscriber(f"{r}/theory/**"), self._on_theory_put)
-        self._listen(s.declare_subscriber(f"{keys.ROOT}/*/facts"), self._on_facts)
+        fifo = _intake_channel
+        self._serve(s.declare_queryable(keys.THEORIES, fifo()), self._q_list, inline=True)
+        self._serve(s.declare_queryable(f"{r}/theory/**", fifo()), self._q_theory, inline=True)
+        self._serve(s.declare_queryable(f"{r}/infer/**", fifo()), self._q_infer)
+        self._serve(s.declare_queryable(f"{r}/explain/**", fifo()), self._q_explain)
+        self._serve(s.declare_queryable(f"{r}/swap/**", fifo()), self._q_swap)
+        self._listen(s.declare_subscriber(f"{r}/theory/**", fifo()), self._on_theory_put)
+        self._listen(s.declare_subscriber(f"{keys.ROOT}/*/facts", fifo()), self._on_facts)
         self._events_pub = s.declare_publisher(keys.EVENTS)
         for i in range(max(1, self.opts.workers)):
             self._thread(self._work_loop, f"worker-{i}")
@@ -510,6 +519,11 @@ class ReasonerService:
                 self._publish_event(self.events.get_nowait())
             except queue.Empty:
                 return
+
+
+def _intake_channel() -> Any:
+    """The channel of one queryable or subscriber (see ``INTAKE_FIFO``)."""
+    return zenoh.handlers.FifoChannel(INTAKE_FIFO)
 
 
 def _short(key: Any) -> str:

@@ -10,23 +10,31 @@
 A command is refused (logged with its reason, robot stopped) when it does not decode, names
 another robot, unknown joints, or carries NaN/inf or speeds far above the joint limits.
 Liveliness token ``kbs/alive/sim/<robot>``. SIGTERM/SIGINT end the loop; the session is closed by
-the caller's ``with``.
+the caller's ``with``. Commands are read from a Zenoh FIFO channel on the main loop, in the order
+they came (``protocol.channels``): none may be dropped or reordered, in lockstep least of all.
 """
 
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import zenoh
 
+from protocol.channels import drain, recv_within
+from protocol.session import payload_bytes
 from sim.world import CommandError, World
 
 log = logging.getLogger("kbs.sim")
+
+#: Commands waiting to be read. The main loop takes every waiting command each control period
+#: (realtime) or as soon as it comes (lockstep: one command per state), so a handful at most
+#: wait; a full FIFO would block Zenoh's receiving thread, so it is sized far above that.
+COMMAND_FIFO = 1024
 
 
 @dataclass
@@ -123,7 +131,6 @@ class SimService:
 
         self.world, self.opts, self.recorder, self.viewer = world, opts, recorder, viewer
         self.stop_event = threading.Event()
-        self._commands: queue.Queue[bytes] = queue.Queue(maxsize=1000)
         self.scene = scene_description(world)
         self.period = 1.0 / opts.rate
         self.seq = 0
@@ -133,15 +140,10 @@ class SimService:
         self._state_pub = session.declare_publisher(
             keys.state(opts.robot), encoding=encoding("kbs.State")
         )
-        self._cmd_sub = session.declare_subscriber(keys.command(opts.robot), self._on_command)
+        self._cmd_sub = session.declare_subscriber(
+            keys.command(opts.robot), zenoh.handlers.FifoChannel(COMMAND_FIFO)
+        )
         self._token = session.liveliness().declare_token(keys.alive("sim", opts.robot))
-
-    def _on_command(self, sample: Any) -> None:
-        """Zenoh callback: hand the payload to the main loop (no work here)."""
-        try:
-            self._commands.put_nowait(sample.payload.to_bytes())
-        except queue.Full:
-            pass
 
     # --- commands -----------------------------------------------------------------------------
 
@@ -184,14 +186,11 @@ class SimService:
         return seq is not None and seq == self.seq
 
     def _drain(self) -> bool:
-        """Apply every queued command in order; True if one answered the current state."""
+        """Apply every waiting command in order; True if one answered the current state."""
         hit = False
-        while True:
-            try:
-                payload = self._commands.get_nowait()
-            except queue.Empty:
-                return hit
-            hit = self._handle(payload) or hit
+        for sample in drain(self._cmd_sub.handler):
+            hit = self._handle(payload_bytes(sample)) or hit
+        return hit
 
     # --- loop ---------------------------------------------------------------------------------
 
@@ -237,14 +236,13 @@ class SimService:
         last_pub = time.monotonic()
         while not self.stop_event.is_set() and not self._finished():
             if self.opts.lockstep:
-                try:
-                    payload = self._commands.get(timeout=0.05)
-                except queue.Empty:
+                sample = recv_within(self._cmd_sub.handler, 0.05)
+                if sample is None:
                     if time.monotonic() - last_pub > self.opts.republish:
                         self.publish()
                         last_pub = time.monotonic()
                     continue
-                hit = self._handle(payload)
+                hit = self._handle(payload_bytes(sample))
                 if not (self._drain() or hit):
                     continue
             else:
