@@ -1,11 +1,17 @@
-"""Shared fixtures of the controller tests: the PR2 model and a holding pose."""
+"""Shared fixtures of the controller tests: the PR2 model and a holding pose (message builders
+in ``pour_states``, importable from the tests)."""
 
 from __future__ import annotations
+
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from controller.model import RobotModel, load_robot
+
+sys.path.insert(0, str(Path(__file__).parent))
 
 #: A pose with both arms bent in front of the robot, away from every joint limit.
 HOLD = {

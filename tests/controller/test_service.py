@@ -16,11 +16,11 @@ import pinocchio as pin
 import pytest
 
 protocol = pytest.importorskip("protocol.messages")
+from pour_states import ROBOT, decision, make_state  # noqa: E402
+
 from controller.config import load_task  # noqa: E402
 from controller.service import ControllerService, Options  # noqa: E402
-from protocol import Command, Decision, Facts, State, Status, decode, keys  # noqa: E402
-
-ROBOT = "pr2"
+from protocol import Command, Facts, Status, decode, keys  # noqa: E402
 
 
 class _Entity:
@@ -106,35 +106,6 @@ def deliver(service, key, payload: bytes):
     service.session.deliver(key, _Sample(key, "put", payload))
 
 
-def make_state(model, q, seq, t, cup_pose, bowl_pos, in_bowl=0):
-    rng = np.random.default_rng(seq)
-    inside = rng.uniform(-0.8, 0.8, (140 - in_bowl, 3)) * [0.03, 0.03, 0.06] + [0, 0, 0.08]
-    pts_cup = inside @ cup_pose.rotation.T + cup_pose.translation
-    pts_bowl = rng.uniform(-0.8, 0.8, (in_bowl, 3)) * [0.04, 0.04, 0.04] + bowl_pos + [0, 0, 0.05]
-    quat = pin.Quaternion(cup_pose.rotation)
-    return State(
-        robot=ROBOT,
-        seq=seq,
-        t=t,
-        joint_names=list(model.joint_names),
-        q=np.asarray(q, float),
-        qd=np.zeros(model.nv),
-        objects={
-            "cup": {"pos": list(cup_pose.translation), "quat": [quat.w, quat.x, quat.y, quat.z]},
-            "bowl": {"pos": list(bowl_pos), "quat": [1.0, 0.0, 0.0, 0.0]},
-        },
-        particles={"particles": np.vstack([pts_cup, pts_bowl]).astype(np.float32)},
-        scene={
-            "roles": {"source": "cup", "destination": "bowl"},
-            "containers": {
-                "cup": {"kind": "cup", "rim_height": 0.16, "radius": 0.035, "sides": 8},
-                "bowl": {"kind": "cup", "rim_height": 0.12, "radius": 0.05, "sides": 8},
-            },
-            "goal": 40,
-        },
-    )
-
-
 @pytest.fixture()
 def rig(pr2, hold_q):
     q = hold_q(pr2)
@@ -153,17 +124,7 @@ def rig(pr2, hold_q):
 
 
 def decide(service, facts_seq, perform, query=(), rules=None):
-    msg = Decision(
-        robot=ROBOT,
-        seq=facts_seq,
-        t=0.0,
-        facts_seq=facts_seq,
-        theory="pour",
-        version="v1",
-        perform=list(perform),
-        query=list(query),
-        rules=rules or {},
-    )
+    msg = decision(facts_seq, perform, query, rules)
     deliver(service, keys.decision(ROBOT), msg.encode())
 
 
@@ -384,3 +345,18 @@ def test_a_tilted_source_holding_still_is_not_done(rig):
     service, bus, state = rig  # the rig's cup is tilted by 100 degrees
     assert run_empty(service, bus, state, periods=15, upright=False) is None
     assert service.loop.progress.idle == 0
+
+
+def test_the_service_reads_the_bus_through_zenoh_channels(pr2):
+    """Lockstep states in a FIFO (each is answered), realtime ones in a ring of one (only the
+    newest matters); decisions and liveliness in FIFOs (each counts, in order)."""
+    import zenoh
+
+    fifo, ring = zenoh.handlers.FifoChannel, zenoh.handlers.RingChannel
+    for lockstep, states in ((True, fifo), (False, ring)):
+        bus = FakeBus()
+        opts = Options(robot=ROBOT, task=load_task("pour"), theory="pour", lockstep=lockstep)
+        ControllerService(bus, pr2, opts)
+        assert isinstance(bus.subs[keys.state(ROBOT)].asked, states)
+        assert isinstance(bus.subs[keys.decision(ROBOT)].asked, fifo)
+        assert isinstance(bus.subs[keys.alive_any("reasoner")].asked, fifo)

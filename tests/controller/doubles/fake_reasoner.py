@@ -6,12 +6,14 @@ is what the controller's safe stop must notice. Usage: fake_reasoner.py ROBOT LI
 
 from __future__ import annotations
 
-import queue
 import signal
 import sys
 import threading
 
+import zenoh
+
 from protocol import Decision, Facts, keys, try_decode
+from protocol.channels import recv_within
 from protocol.session import encoding, open_session, payload_bytes
 
 
@@ -19,20 +21,18 @@ def main() -> int:
     robot, endpoint, *perform = sys.argv[1:]
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    inbox: queue.Queue[bytes] = queue.Queue()
     with open_session(listen=[endpoint]) as s:
         token = s.liveliness().declare_token(keys.alive("reasoner", "fake"))  # noqa: F841 (kept)
         pub = s.declare_publisher(keys.decision(robot))
-        sub = s.declare_subscriber(  # noqa: F841 (kept alive: dropping it undeclares it)
-            keys.facts(robot), lambda smp: inbox.put(payload_bytes(smp))
-        )
+        # every facts is answered, in order (a FIFO channel, read the way the services read)
+        sub = s.declare_subscriber(keys.facts(robot), zenoh.handlers.FifoChannel(256))
         print("ready", flush=True)
         seq = 0
         while not stop.is_set():
-            try:
-                facts = try_decode(inbox.get(timeout=0.1), Facts)
-            except queue.Empty:
+            sample = recv_within(sub.handler, 0.1)
+            if sample is None:
                 continue
+            facts = try_decode(payload_bytes(sample), Facts)
             if not isinstance(facts, Facts):
                 continue
             seq += 1

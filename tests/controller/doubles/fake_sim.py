@@ -8,16 +8,17 @@ fake_sim.py ROBOT CONNECT_EP
 
 from __future__ import annotations
 
-import queue
 import signal
 import sys
 import threading
 
 import numpy as np
 import pinocchio as pin
+import zenoh
 
 from controller.model import load_robot
 from protocol import Command, State, keys, try_decode
+from protocol.channels import recv_within
 from protocol.session import encoding, open_session, payload_bytes
 
 DT = 0.02
@@ -47,12 +48,10 @@ def main() -> int:
     local = rng.uniform(-0.8, 0.8, (140, 3)) * [0.03, 0.03, 0.06] + [0, 0, 0.08]
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    inbox: queue.Queue[bytes] = queue.Queue()
     with open_session(connect=[endpoint]) as s:
         pub = s.declare_publisher(keys.state(robot))
-        sub = s.declare_subscriber(  # noqa: F841 (kept alive: dropping it undeclares it)
-            keys.command(robot), lambda smp: inbox.put(payload_bytes(smp))
-        )
+        # every command is read, in order (a FIFO channel, read the way the services read)
+        sub = s.declare_subscriber(keys.command(robot), zenoh.handlers.FifoChannel(256))
         k = 0
         while not stop.is_set():
             model.update(q)
@@ -81,10 +80,10 @@ def main() -> int:
                 lockstep=True,
             )
             pub.put(state.encode(), encoding=encoding(state.SCHEMA))
-            try:
-                cmd = try_decode(inbox.get(timeout=0.5), Command)
-            except queue.Empty:
+            sample = recv_within(sub.handler, 0.5)
+            if sample is None:
                 continue  # nobody answered: publish the same state again
+            cmd = try_decode(payload_bytes(sample), Command)
             if not isinstance(cmd, Command) or cmd.state_seq != k:
                 continue
             q = q + np.asarray(cmd.qd) * DT

@@ -1,0 +1,322 @@
+"""The controller's loop without a bus: decisions accepted or dropped, stale and lost reasoner,
+safe stop and resume, the lockstep wait, the done rule, and what is commanded.
+
+``controller.loop.ControlLoop`` runs with the real PR2 model, servo, QP and SEMINT; its inputs
+are real ``protocol`` messages, and the wall clock is the ``now`` each call takes, so nothing
+here waits. No bus and no process: ``test_service.py`` checks the Zenoh side on a fake bus.
+"""
+
+from __future__ import annotations
+
+import logging
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from pour_states import ROBOT, decision, make_state
+
+from controller.config import load_task
+from controller.loop import IDLE_DECISIONS, STALE_PERIODS, ControlLoop, Options, Step
+from protocol import Command
+
+TOKEN = "kbs/alive/reasoner/r1"
+DT = 0.02  # 50 Hz: a reasoning tick (10 Hz) every 5 states
+
+
+class Rig:
+    """A loop with a reasoner alive, and the states of its scene (cup in the right hand)."""
+
+    def __init__(self, model, q, lockstep=False, upright=False, in_bowl=0, **opts):
+        model.update(q)
+        hand = model.placement(model.tool_frames["right"])
+        if upright:
+            self.cup = pin.SE3(np.eye(3), hand.translation)
+        else:  # the hand's own frame: the cup tilted by 100 degrees
+            self.cup = hand * pin.SE3(np.eye(3), np.array([0.0, 0, -0.08]))
+        self.bowl = self.cup.translation + np.array([0.05, 0.3, -0.3])
+        self.model, self.q, self.lockstep, self.in_bowl = model, q, lockstep, in_bowl
+        task = load_task("pour")
+        self.loop = ControlLoop(
+            model, Options(robot=ROBOT, task=task, theory="pour", lockstep=lockstep, **opts)
+        )
+        self.loop.on_reasoner(TOKEN, True)
+
+    def state(self, seq, in_bowl=None):
+        """State ``seq`` at sim time ``seq * DT``."""
+        n = self.in_bowl if in_bowl is None else in_bowl
+        return make_state(
+            self.model, self.q, seq, seq * DT, self.cup, self.bowl, n, lockstep=self.lockstep
+        )
+
+    def answer(self, seq, now=0.0, in_bowl=None):
+        """One state that needs no wait, from arrival to command: (first step, command step)."""
+        first = self.loop.on_state(self.state(seq, in_bowl), now)
+        assert not self.loop.waiting(now)
+        return first, self.loop.command(now)
+
+
+@pytest.fixture()
+def rig(pr2, hold_q):
+    return Rig(pr2, hold_q(pr2))
+
+
+def moving(step: Step) -> bool:
+    c = step.command
+    return c is not None and not c.stop and not c.done and float(np.linalg.norm(c.qd)) > 1e-4
+
+
+def stopped(step: Step, why: str) -> bool:
+    c = step.command
+    return c is not None and c.stop and not np.any(c.qd) and why in c.reason
+
+
+# --- facts -------------------------------------------------------------------------------------
+
+
+def test_facts_on_reasoning_ticks_and_a_safe_stop_before_the_first_decision(rig):
+    steps = [rig.answer(k) for k in range(6)]
+    facts = [first.facts for first, _ in steps]
+    assert [f is not None for f in facts] == [True, False, False, False, False, True]
+    assert (facts[0].seq, facts[0].t, facts[5].seq) == (1, 0.0, 2)
+    assert facts[0].theory == "pour" and facts[0].goal == {"particles": 40}
+    assert "SourceRole(cup)" in facts[0].facts and "-goalReached(bowl)" in facts[0].facts
+    cmds = [cmd.command for _, cmd in steps]
+    assert [c.state_seq for c in cmds] == [0, 1, 2, 3, 4, 5]
+    assert all(stopped(cmd, "no decision yet") for _, cmd in steps)
+    # the status goes out when the phase changes and on reasoning ticks, not on every state
+    statuses = [cmd.status for _, cmd in steps]
+    assert [s is not None for s in statuses] == [True, False, False, False, False, True]
+    assert statuses[0].phase == "safe_stop" and statuses[0].reason == "no decision yet"
+
+
+def test_the_decisions_queries_drive_the_next_facts(rig):
+    rig.answer(0)
+    rig.loop.on_decision(decision(1, ["moveUp(cup)"], ["movesUpIn(particles,bowl)"]), 0.0)
+    facts = [rig.answer(k)[0].facts for k in range(1, 6)]
+    assert facts[:4] == [None] * 4
+    assert facts[4].queries == ["movesUpIn(particles,bowl)"]
+    assert "-movesUpIn(particles,bowl)" in facts[4].facts
+
+
+# --- decisions ---------------------------------------------------------------------------------
+
+
+def test_which_decisions_are_accepted_and_which_dropped(rig, caplog):
+    loop = rig.loop
+    assert not loop.on_decision(decision(1, ["moveUp(cup)"], robot="tiago"), 0.0)
+    assert loop.progress.decision is None  # another robot's
+    assert loop.on_decision(decision(2, ["moveUp(cup)"], ["upright(cup)"]), 1.0)
+    assert not loop.on_decision(decision(1, ["moveLeft(cup)"]), 2.0)  # older facts: late
+    lp = loop.progress
+    assert (lp.decision.facts_seq, lp.perform, lp.decision_wall) == (2, ("moveUp(cup)",), 1.0)
+    assert lp.queries == ["upright(cup)"]
+    assert loop.on_decision(decision(2, ["moveUp(cup)"]), 3.0)  # the same facts answered again
+    assert lp.decision_wall == 3.0 and lp.queries == []
+    with caplog.at_level(logging.WARNING, logger="kbs.controller"):
+        assert loop.on_decision(decision(3, [], error="unknown_theory: no pour"), 4.0)
+    assert "reasoner error on facts 3: unknown_theory" in caplog.text
+    assert lp.decision.facts_seq == 3 and lp.perform == ()  # used: it has no primitive
+
+
+def test_decision_changes_are_logged_with_their_rules(rig, caplog):
+    rules = {"increaseTilting(cup)": ["18b"]}
+    with caplog.at_level(logging.INFO, logger="kbs.controller"):
+        rig.loop.on_decision(decision(1, ["increaseTilting(cup)"], rules=rules), 0.0)
+        rig.loop.on_decision(decision(2, ["increaseTilting(cup)"]), 0.0)  # no change: no line
+    assert caplog.text.count("decision ") == 1
+    assert "increaseTilting(cup) <- 18b" in caplog.text
+
+
+# --- safe stop: stale and lost reasoner ----------------------------------------------------------
+
+
+def test_realtime_safe_stop_when_decisions_go_stale_and_resume(rig):
+    period = STALE_PERIODS / 10.0  # three reasoner periods at 10 Hz: 0.3 s
+    rig.answer(0, now=0.0)
+    rig.loop.on_decision(decision(1, ["moveUp(cup)"]), 0.0)
+    assert moving(rig.answer(1, now=period - 0.01)[1])
+    _, late = rig.answer(2, now=period + 0.01)
+    assert stopped(late, "no decision for 0.31 s (> 3 reasoner periods)")
+    assert late.pause == 0.0  # realtime: nobody waits for us
+    assert late.status.phase == "safe_stop"
+    rig.loop.on_decision(decision(1, ["moveUp(cup)"]), 0.35)
+    _, back = rig.answer(3, now=0.36)
+    assert moving(back) and back.status.phase == "running"
+
+
+def test_safe_stop_while_no_reasoner_token_is_seen_and_resume(rig):
+    loop = rig.loop
+    rig.answer(0)
+    loop.on_decision(decision(1, ["moveUp(cup)"]), 0.0)
+    loop.on_reasoner("kbs/alive/reasoner/r2", True)
+    loop.on_reasoner(TOKEN, False)  # one of two reasoners went: still alive
+    assert moving(rig.answer(1)[1])
+    loop.on_reasoner("kbs/alive/reasoner/r2", False)
+    _, gone = rig.answer(2)
+    assert not loop.reasoner_alive
+    assert stopped(gone, "reasoner liveliness token gone") and gone.status.phase == "safe_stop"
+    _, still = rig.answer(3)
+    assert stopped(still, "liveliness") and still.status is None  # said once, not every state
+    loop.on_reasoner(TOKEN, True)
+    _, back = rig.answer(4)
+    assert moving(back) and back.status.phase == "running"
+
+
+# --- the lockstep wait ---------------------------------------------------------------------------
+
+
+@pytest.fixture()
+def lockstep(pr2, hold_q):
+    return Rig(pr2, hold_q(pr2), lockstep=True, decision_timeout=5.0)
+
+
+def test_lockstep_waits_for_the_decision_on_its_facts(lockstep):
+    loop = lockstep.loop
+    first = loop.on_state(lockstep.state(0), 10.0)
+    assert first.facts.seq == 1 and first.command is None  # no command before the decision
+    assert loop.waiting(10.0) and loop.wait_s(10.0) == 0.05
+    assert loop.due_facts(10.29) is None
+    assert loop.due_facts(10.3) is first.facts  # the same facts again, three periods later
+    assert loop.due_facts(10.5) is None and loop.wait_s(10.5999) == pytest.approx(1e-3)
+    loop.on_decision(decision(1, ["moveUp(cup)"]), 10.4)
+    assert not loop.waiting(10.4)
+    cmd = loop.command(10.4)
+    assert moving(cmd) and cmd.command.state_seq == 0 and cmd.pause == 0.0
+    for k in range(1, 5):  # between reasoning ticks there is nothing to wait for
+        assert loop.on_state(lockstep.state(k), 11.0).facts is None
+        assert not loop.waiting(11.0)
+        assert moving(loop.command(11.0))
+
+
+def test_lockstep_safe_stop_when_the_decision_on_its_facts_never_comes(lockstep):
+    loop = lockstep.loop
+    loop.on_state(lockstep.state(0), 0.0)
+    assert loop.waiting(0.0) and loop.waiting(4.99) and not loop.waiting(5.0)
+    none_yet = loop.command(5.0)
+    assert stopped(none_yet, "no decision yet")
+    assert none_yet.pause == DT  # the sim waits for us: sim time keeps close to wall time
+    loop.on_decision(decision(1, ["moveUp(cup)"]), 6.0)
+    for k in range(1, 5):
+        loop.on_state(lockstep.state(k), 6.0)
+        assert moving(loop.command(6.0))
+    loop.on_state(lockstep.state(5), 7.0)  # facts 2
+    assert loop.waiting(7.0) and not loop.waiting(12.0)
+    late = loop.command(12.0)
+    assert stopped(late, "no decision on facts 2 within 5 s") and late.status.phase == "safe_stop"
+
+
+def test_lockstep_wait_ends_at_once_when_the_reasoner_goes(lockstep):
+    loop = lockstep.loop
+    loop.on_state(lockstep.state(0), 0.0)
+    assert loop.waiting(0.0)
+    loop.on_reasoner(TOKEN, False)
+    assert not loop.waiting(0.01)
+    assert stopped(loop.command(0.01), "reasoner liveliness token gone")
+
+
+# --- the done rule -------------------------------------------------------------------------------
+
+
+def test_done_when_the_goal_is_reached_and_the_latest_decision_has_no_primitive(rig):
+    rig.answer(0)
+    rig.loop.on_decision(decision(1, ["moveUp(cup)"]), 0.0)
+    for k in range(1, 5):
+        rig.answer(k)
+    first, _ = rig.answer(5, in_bowl=40)  # facts 2: the goal is reached
+    assert "goalReached(bowl)" in first.facts.facts
+    rig.loop.on_decision(decision(1, []), 0.0)  # no primitive, but on the older facts 1
+    _, not_yet = rig.answer(6, in_bowl=40)
+    assert not not_yet.done and not not_yet.command.done
+    rig.loop.on_decision(decision(2, []), 0.0)
+    _, done = rig.answer(7, in_bowl=40)
+    assert done.done and done.command.done and not np.any(done.command.qd)
+    assert done.command.reason == "goal reached"
+    assert done.status.phase == "done" and done.status.reason == "goal reached, no primitive"
+    outcome = done.status.outcome
+    assert outcome["result"] == "goal_reached" and outcome["in_destination"] == 40
+    assert outcome["goal"] == 40.0 and outcome["t"] == 7 * DT
+
+
+def run_empty(rig, periods, primitive_at=None):
+    """Answer every facts with an empty decision (the ``primitive_at``-th with moveUp); the
+    step that ended the task, or None."""
+    n = 0
+    for k in range(5 * periods):
+        first, last = rig.answer(k)
+        if last.done:
+            return last
+        if first.facts is not None:
+            n += 1
+            perform = ["moveUp(cup)"] if n == primitive_at else []
+            rig.loop.on_decision(decision(first.facts.seq, perform), 0.0)
+    return None
+
+
+def test_theory_done_after_more_than_ten_empty_decisions_with_the_source_upright(pr2, hold_q):
+    rig = Rig(pr2, hold_q(pr2), upright=True, in_bowl=20)
+    done = run_empty(rig, periods=20)
+    assert done is not None and rig.loop.progress.facts_seq == IDLE_DECISIONS + 1
+    assert done.command.reason == f"upright, {IDLE_DECISIONS + 1} empty decisions"
+    assert done.status.outcome["result"] == "theory_done"
+    assert done.status.outcome["in_destination"] == 20
+
+
+def test_a_primitive_restarts_the_count_and_a_tilted_source_is_never_done(pr2, hold_q):
+    upright = Rig(pr2, hold_q(pr2), upright=True, in_bowl=20)
+    assert run_empty(upright, periods=15, primitive_at=8) is None
+    assert upright.loop.progress.idle == 7  # decisions 9-15
+    tilted = Rig(pr2, hold_q(pr2), in_bowl=20)  # a theory may hold a pouring angle
+    assert run_empty(tilted, periods=15) is None and tilted.loop.progress.idle == 0
+
+
+# --- what is commanded ---------------------------------------------------------------------------
+
+
+def test_the_command_moves_the_robot_as_the_decision_says(rig, pr2, caplog):
+    rig.answer(0)
+    rig.loop.on_decision(decision(1, ["juggle(cup)", "moveUp(cup)"]), 0.0)
+    with caplog.at_level(logging.WARNING, logger="kbs.controller"):
+        cmds = [rig.answer(k)[1] for k in range(1, 4)]
+    assert caplog.text.count("unknown primitive juggle(cup)") == 1  # logged once, ignored
+    c: Command = cmds[-1].command
+    assert [s.command.seq for s in cmds] == [2, 3, 4]  # one command per state, numbered
+    assert (c.robot, c.state_seq, c.t) == (ROBOT, 3, 3 * DT)
+    assert c.joint_names == list(pr2.joint_names) and c.qd.shape == (pr2.nv,)
+    assert np.all(np.abs(c.qd) <= pr2.v_max + 1e-9)
+    tool = pr2.tool_frames["right"]
+    pr2.update(rig.q)
+    z0 = pr2.placement(tool).translation[2]
+    pr2.update(rig.q + c.qd * DT)
+    assert pr2.placement(tool).translation[2] > z0  # moveUp: the held cup goes up
+    status = cmds[0].status
+    assert status.phase == "running" and status.perform == ["juggle(cup)", "moveUp(cup)"]
+
+
+def test_a_repeated_state_gets_the_same_command_and_a_new_run_starts_over(rig):
+    rig.answer(0)
+    rig.loop.on_decision(decision(1, ["moveUp(cup)"]), 0.0)
+    _, answered = rig.answer(1)
+    again = rig.loop.on_state(rig.state(1), 0.0)
+    assert again.command is answered.command and again.facts is None and again.status is None
+    assert rig.loop.pending is None  # nothing else to do for a repeat
+    first, _ = rig.answer(0)  # seq back to 0: a new sim run
+    assert first.facts.seq == 1 and rig.loop.progress.decision is None
+
+
+def test_a_state_it_cannot_use_fails_once_per_distinct_error(rig):
+    bad = rig.state(0)
+    bad.scene = {"roles": {"destination": "bowl"}}  # no source
+    with pytest.raises(ValueError) as err:
+        rig.loop.on_state(bad, 0.0)
+    failed = rig.loop.failed(bad, err.value)
+    assert failed.status.phase == "failed" and "source" in failed.status.reason
+    assert rig.loop.failed(bad, err.value) == Step()  # the same error again: said once
+    _, cmd = rig.answer(1)  # a good state is served
+    assert cmd.command.state_seq == 1
+
+
+def test_the_loop_needs_no_zenoh():
+    code = "import sys, controller.loop; sys.exit('zenoh' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
