@@ -288,6 +288,7 @@ class ControlLoop:
 
     @property
     def _repeat_period(self) -> float:
+        """Wall seconds between two publications of unanswered facts (three reasoner periods)."""
         return STALE_PERIODS / self.opts.reason_hz
 
     # --- outputs -------------------------------------------------------------------------------
