@@ -17,7 +17,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,13 @@ REPO = Path(__file__).resolve().parent.parent
 #: block the launcher's Zenoh thread (the services' publishers would drop samples for the launcher
 #: rather than wait: Zenoh's default congestion control).
 FOLLOW_FIFO = 32768
+#: While the reasoner is not listening yet, the launcher's session retries connecting every this
+#: many milliseconds. Zenoh's own schedule (1 s, then 2 s, 4 s) joined the bus up to 4 s after
+#: the reasoner listened, and a run that began before that lost its first decisions from the
+#: follower and the journal (seen with the code before and after the channels: 8 decisions of a
+#: run that started 2.8 s after launch). Retrying this often, it joins before the reasoner has
+#: loaded its theories, so before any decision can exist.
+FOLLOW_CONNECT_RETRY_MS = 50
 
 
 @dataclasses.dataclass
@@ -209,7 +216,7 @@ class Launcher:
 
         from protocol import keys
         from protocol.channels import drain, recv_within
-        from protocol.session import alive_peers, free_port, loopback, open_session, payload_bytes
+        from protocol.session import alive_peers, free_port, loopback, payload_bytes
 
         endpoint = self.endpoint = loopback(free_port())
         start_wall = time.monotonic()
@@ -228,7 +235,7 @@ class Launcher:
         r = self.cfg.robot
         try:
             self._start(endpoint)
-            with open_session(connect=[endpoint]) as session:
+            with _follower_session(endpoint) as session:
                 kinds = {
                     keys.decision(r): "decision",
                     keys.status(r): "status",
@@ -311,6 +318,28 @@ class Launcher:
             message=message,
             logs={k: str(v) for k, v in self.logs.items()},
         )
+
+
+@contextlib.contextmanager
+def _follower_session(endpoint: str) -> Iterator[Any]:
+    """The launcher's session on the run's bus, retrying its connection every
+    ``FOLLOW_CONNECT_RETRY_MS`` until the reasoner listens; always closed."""
+    import json
+
+    import zenoh
+
+    from protocol.session import make_config
+
+    cfg = make_config(connect=[endpoint])
+    period = FOLLOW_CONNECT_RETRY_MS
+    retry = {"period_init_ms": period, "period_max_ms": period, "period_increase_factor": 1.0}
+    cfg.insert_json5("connect/retry", json.dumps(retry))
+    session = zenoh.open(cfg)
+    try:
+        yield session
+    finally:
+        with contextlib.suppress(Exception):
+            session.close()
 
 
 class _Follower:
