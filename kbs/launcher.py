@@ -12,18 +12,32 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
-import queue
 import signal
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 ROLES = ("reasoner", "sim", "controller")
 REPO = Path(__file__).resolve().parent.parent
+#: Samples of the run waiting for the follower. It reads one FIFO of every key of the robot, so
+#: it sees them in the order they arrived (a state published after the final status must not
+#: count) and every one of them (the journal looks up the measures of the state each facts came
+#: from). Deliberately large: the services publish about 150 samples a second and the launcher
+#: reads none while it waits for their liveliness tokens (up to two minutes); a full FIFO would
+#: block the launcher's Zenoh thread (the services' publishers would drop samples for the launcher
+#: rather than wait: Zenoh's default congestion control).
+FOLLOW_FIFO = 32768
+#: While the reasoner is not listening yet, the launcher's session retries connecting every this
+#: many milliseconds. Zenoh's own schedule (1 s, then 2 s, 4 s) joined the bus up to 4 s after
+#: the reasoner listened, and a run that began before that lost its first decisions from the
+#: follower and the journal (seen with the code before and after the channels: 8 decisions of a
+#: run that started 2.8 s after launch). Retrying this often, it joins before the reasoner has
+#: loaded its theories, so before any decision can exist.
+FOLLOW_CONNECT_RETRY_MS = 50
 
 
 @dataclasses.dataclass
@@ -138,7 +152,6 @@ class Launcher:
         self.on_event = on_event or (lambda ev: None)
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.logs: dict[str, Path] = {}
-        self._events: queue.Queue[tuple[str, bytes]] = queue.Queue()
         self._interrupted = False
         self.endpoint: str | None = None  # the bus of the run, for observers such as tests
         self.ready = threading.Event()  # set once the three liveliness tokens are seen
@@ -206,10 +219,13 @@ class Launcher:
 
     def run(self) -> RunResult:
         """Run one closed-loop episode to its end and return what happened."""
+        import zenoh
+
         from protocol import keys
+        from protocol.channels import drain, recv_within
         from protocol.lifecycle import STOP_SIGNALS, stop_on_signals
         from protocol.secure import Profile, tls_endpoint
-        from protocol.session import alive_peers, free_port, loopback, open_session
+        from protocol.session import alive_peers, free_port, loopback, payload_bytes
 
         endpoint = self.endpoint = loopback(free_port())
         secure = None
@@ -226,22 +242,22 @@ class Launcher:
         r = self.cfg.robot
         try:
             self._start(endpoint)
-            with open_session(connect=[endpoint], secure=secure) as session:
-                put = self._events.put
-                subs = [
-                    session.declare_subscriber(
-                        keys.decision(r), lambda s: put(("decision", s.payload.to_bytes()))
-                    ),
-                    session.declare_subscriber(
-                        keys.status(r), lambda s: put(("status", s.payload.to_bytes()))
-                    ),
-                    session.declare_subscriber(
-                        keys.state(r), lambda s: put(("state", s.payload.to_bytes()))
-                    ),
-                    session.declare_subscriber(
-                        keys.facts(r), lambda s: put(("facts", s.payload.to_bytes()))
-                    ),
-                ]
+            with _follower_session(endpoint, secure) as session:
+                kinds = {
+                    keys.decision(r): "decision",
+                    keys.status(r): "status",
+                    keys.state(r): "state",
+                    keys.facts(r): "facts",
+                }  # the robot's other keys (its commands) are not followed
+                sub = session.declare_subscriber(
+                    f"{keys.ROOT}/{r}/**", zenoh.handlers.FifoChannel(FOLLOW_FIFO)
+                )
+
+                def take(sample: Any) -> None:
+                    kind = kinds.get(str(sample.key_expr))
+                    if kind is not None:
+                        follow.handle(kind, payload_bytes(sample))
+
                 # wait for the three liveliness tokens
                 waiting = set(ROLES)
                 deadline = time.monotonic() + 120
@@ -269,26 +285,26 @@ class Launcher:
                     if time.monotonic() - start_wall > self.cfg.max_wall_s:
                         ended, message = "timeout", f"wall time above {self.cfg.max_wall_s} s"
                         break
-                    try:
-                        kind, payload = self._events.get(timeout=0.2)
-                    except queue.Empty:
+                    sample = recv_within(sub.handler, 0.2)
+                    if sample is None:
                         if (role := self._crashed()) is not None:
                             time.sleep(0.3)  # a last status may still be on its way
-                            while not self._events.empty() and follow.end is None:
-                                follow.handle(*self._events.get())
+                            for late in drain(sub.handler):
+                                take(late)
+                                if follow.end is not None:
+                                    break
                             if follow.end is None:
                                 raise _Crash(role) from None
                         else:
                             continue
                     else:
-                        follow.handle(kind, payload)
+                        take(sample)
                     if follow.end is not None:
                         ended, message = follow.end
                         break
                 else:
                     ended = "interrupted"
-                for sub in subs:
-                    sub.undeclare()
+                sub.undeclare()
         except _Crash as crash:
             ended = "crashed"
             code = self.procs[crash.role].returncode
@@ -312,6 +328,28 @@ class Launcher:
             message=message,
             logs={k: str(v) for k, v in self.logs.items()},
         )
+
+
+@contextlib.contextmanager
+def _follower_session(endpoint: str, secure: Any = None) -> Iterator[Any]:
+    """The launcher's session on the run's bus, retrying its connection every
+    ``FOLLOW_CONNECT_RETRY_MS`` until the reasoner listens; always closed."""
+    import json
+
+    import zenoh
+
+    from protocol.session import make_config
+
+    cfg = make_config(connect=[endpoint], secure=secure)
+    period = FOLLOW_CONNECT_RETRY_MS
+    retry = {"period_init_ms": period, "period_max_ms": period, "period_increase_factor": 1.0}
+    cfg.insert_json5("connect/retry", json.dumps(retry))
+    session = zenoh.open(cfg)
+    try:
+        yield session
+    finally:
+        with contextlib.suppress(Exception):
+            session.close()
 
 
 class _Follower:
