@@ -17,6 +17,8 @@ import time
 
 import numpy as np
 
+from robots.poses import pose_vector
+
 #: Primitive sets cycled through, each held for ``HOLD_TICKS`` ticks.
 SEQUENCE: tuple[tuple[str, ...], ...] = (
     ("moveLeft(cup)",),
@@ -40,20 +42,7 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _hold_pose(model) -> np.ndarray:
     """Arms bent in front of the robot, clear of their limits."""
-    q = np.zeros(model.nv)
-    pose = {
-        "torso_lift_joint": 0.15,
-        "r_shoulder_pan_joint": -0.3,
-        "r_shoulder_lift_joint": 0.2,
-        "r_upper_arm_roll_joint": -0.5,
-        "r_elbow_flex_joint": -1.2,
-        "r_wrist_flex_joint": -0.8,
-        "arm_4_joint": 1.2,
-    }
-    for name, value in pose.items():
-        if name in model.joint_names:
-            q[model.joint_names.index(name)] = value
-    return q
+    return pose_vector(model.joint_names)
 
 
 def run_bench(args: argparse.Namespace) -> dict:

@@ -11,23 +11,9 @@ import pinocchio as pin
 import pytest
 
 from robots import BASE_JOINTS, robot_spec, robots_dir
+from robots.poses import pose_vector
 from robots.registry import SOURCES
 from robots.spec import CONTINUOUS_LIMIT
-
-#: The controller tests' holding pose (both arms bent in front of the robot).
-HOLD = {
-    "torso_lift_joint": 0.15,
-    "r_shoulder_pan_joint": -0.3,
-    "r_shoulder_lift_joint": 0.2,
-    "r_upper_arm_roll_joint": -0.5,
-    "r_elbow_flex_joint": -1.2,
-    "r_wrist_flex_joint": -0.8,
-    "l_shoulder_pan_joint": 0.3,
-    "l_shoulder_lift_joint": 0.2,
-    "l_upper_arm_roll_joint": 0.5,
-    "l_elbow_flex_joint": -1.2,
-    "l_wrist_flex_joint": -0.8,
-}
 
 
 def _raw_model(name: str) -> pin.Model:
@@ -56,7 +42,7 @@ def test_the_raw_urdf_gets_the_planar_base_and_the_same_kinematics() -> None:
     assert spec.controlled_joints[:3] == BASE_JOINTS
     assert raw.joints[raw.getJointId("r_wrist_roll_joint")].nq == 2  # continuous in the source
     processed = pin.buildModelFromUrdf(str(spec.urdf_path))
-    q = np.array([HOLD.get(j, 0.0) for j in spec.controlled_joints])
+    q = pose_vector(spec.controlled_joints)
     q[:3] = [0.3, -0.2, 0.7]
     pd, rd = processed.createData(), raw.createData()
     pin.framesForwardKinematics(processed, pd, q)
