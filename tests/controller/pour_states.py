@@ -12,6 +12,18 @@ from protocol import Decision, State
 ROBOT = "pr2"
 
 
+def pour_scene() -> dict:
+    """The scene description the sim publishes for the pouring scene: roles, containers, goal."""
+    return {
+        "roles": {"source": "cup", "destination": "bowl"},
+        "containers": {
+            "cup": {"kind": "cup", "rim_height": 0.16, "radius": 0.035, "sides": 8},
+            "bowl": {"kind": "cup", "rim_height": 0.12, "radius": 0.05, "sides": 8},
+        },
+        "goal": 40,
+    }
+
+
 def make_state(model, q, seq, t, cup_pose, bowl_pos, in_bowl=0, lockstep=False):
     """State ``seq`` at sim time ``t``: 140 particles, ``in_bowl`` of them in the bowl."""
     rng = np.random.default_rng(seq)
@@ -31,14 +43,7 @@ def make_state(model, q, seq, t, cup_pose, bowl_pos, in_bowl=0, lockstep=False):
             "bowl": {"pos": list(bowl_pos), "quat": [1.0, 0.0, 0.0, 0.0]},
         },
         particles={"particles": np.vstack([pts_cup, pts_bowl]).astype(np.float32)},
-        scene={
-            "roles": {"source": "cup", "destination": "bowl"},
-            "containers": {
-                "cup": {"kind": "cup", "rim_height": 0.16, "radius": 0.035, "sides": 8},
-                "bowl": {"kind": "cup", "rim_height": 0.12, "radius": 0.05, "sides": 8},
-            },
-            "goal": 40,
-        },
+        scene=pour_scene(),
         lockstep=lockstep,
     )
 

@@ -34,31 +34,6 @@ def test_state_round_trip_keeps_arrays_and_dtypes() -> None:
     np.testing.assert_array_equal(s.particles["particles"][3], [9, 10, 11])
 
 
-def test_every_message_round_trips() -> None:
-    msgs = [
-        p.Command(robot="r", seq=1, t=0.0, state_seq=1, joint_names=["j"], qd=np.array([0.5])),
-        p.Facts(robot="r", seq=2, t=0.1, theory="pour", facts={"near(cup,bowl)": 0.1, "a": None}),
-        p.Decision(
-            robot="r",
-            seq=3,
-            t=0.1,
-            facts_seq=2,
-            theory="pour",
-            version="ab",
-            perform=["moveRight(cup)"],
-            query=[],
-        ),
-        p.Status(robot="r", seq=4, t=0.2, phase="running"),
-        p.InferRequest(facts=["a"], ask=["p(?x)"]),
-        p.ErrorReply(code="bad_field", message="x"),
-        p.SwapRequest(source="a => b"),
-        p.TheoryEvent(name="pour", kind="swapped", version="cd"),
-    ]
-    for m in msgs:
-        back = p.decode(m.encode(), type(m))
-        assert back.to_wire() == m.to_wire()
-
-
 @pytest.mark.parametrize(
     ("payload", "code"),
     [

@@ -173,7 +173,14 @@ def test_a_bad_value_in_any_field_is_refused(name: str, field: str, bad: Any) ->
     assert field in err.message or name.lower() in err.message.lower()
 
 
-def test_every_example_is_valid() -> None:
+def test_every_message_round_trips() -> None:
+    """One valid example of each of the 14 message types survives encode and decode unchanged."""
+    exported = {
+        n
+        for n in p.__all__
+        if isinstance(getattr(p, n), type) and issubclass(getattr(p, n), p.Message)
+    }
+    assert set(EXAMPLES) == exported - {"Message"}  # an example of every message type
     for msg in EXAMPLES.values():
         assert p.decode(msg.encode(), type(msg)).to_wire() == msg.to_wire()
 

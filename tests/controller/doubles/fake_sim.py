@@ -11,6 +11,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -20,6 +21,9 @@ from controller.model import load_robot
 from protocol import Command, State, keys, try_decode
 from protocol.channels import recv_within
 from protocol.session import encoding, open_session, payload_bytes
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/controller: the state builders
+from pour_states import pour_scene  # noqa: E402
 
 DT = 0.02
 
@@ -69,14 +73,7 @@ def main() -> int:
                     "bowl": {"pos": list(bowl), "quat": [1.0, 0.0, 0.0, 0.0]},
                 },
                 particles={"particles": (local @ cup.rotation.T + cup.translation).astype("<f4")},
-                scene={
-                    "roles": {"source": "cup", "destination": "bowl"},
-                    "containers": {
-                        "cup": {"kind": "cup", "rim_height": 0.16, "radius": 0.035, "sides": 8},
-                        "bowl": {"kind": "cup", "rim_height": 0.12, "radius": 0.05, "sides": 8},
-                    },
-                    "goal": 40,
-                },
+                scene=pour_scene(),
                 lockstep=True,
             )
             pub.put(state.encode(), encoding=encoding(state.SCHEMA))
