@@ -35,15 +35,8 @@ def _raw_q(raw: pin.Model, names: tuple[str, ...], q: np.ndarray) -> np.ndarray:
     return out
 
 
-def test_the_raw_urdf_gets_the_planar_base_and_the_same_kinematics() -> None:
-    # (formerly tests/controller/test_model.py, through the controller's second processor)
-    spec = robot_spec("pr2")
-    raw = _raw_model("pr2")
-    assert spec.controlled_joints[:3] == BASE_JOINTS
-    assert raw.joints[raw.getJointId("r_wrist_roll_joint")].nq == 2  # continuous in the source
-    processed = pin.buildModelFromUrdf(str(spec.urdf_path))
-    q = pose_vector(spec.controlled_joints)
-    q[:3] = [0.3, -0.2, 0.7]
+def _assert_same_tool_frames(spec, processed: pin.Model, raw: pin.Model, q: np.ndarray) -> None:
+    """The tool frames of the processed and the raw model at ``q`` agree to 1e-9."""
     pd, rd = processed.createData(), raw.createData()
     pin.framesForwardKinematics(processed, pd, q)
     pin.framesForwardKinematics(raw, rd, _raw_q(raw, spec.controlled_joints, q))
@@ -54,23 +47,28 @@ def test_the_raw_urdf_gets_the_planar_base_and_the_same_kinematics() -> None:
         np.testing.assert_allclose(a.rotation, b.rotation, atol=1e-9)
 
 
+def test_the_raw_urdf_gets_the_planar_base_and_the_same_kinematics() -> None:
+    # (formerly tests/controller/test_model.py, through the controller's second processor)
+    spec = robot_spec("pr2")
+    raw = _raw_model("pr2")
+    assert spec.controlled_joints[:3] == BASE_JOINTS
+    assert raw.joints[raw.getJointId("r_wrist_roll_joint")].nq == 2  # continuous in the source
+    processed = pin.buildModelFromUrdf(str(spec.urdf_path))
+    q = pose_vector(spec.controlled_joints)
+    q[:3] = [0.3, -0.2, 0.7]
+    _assert_same_tool_frames(spec, processed, raw, q)
+
+
 @pytest.mark.parametrize("name", ["pr2", "tiago"])
 def test_random_configurations_have_the_raw_kinematics(name: str) -> None:
     spec = robot_spec(name)
     raw = _raw_model(name)
     processed = pin.buildModelFromUrdf(str(spec.urdf_path))
-    pd, rd = processed.createData(), raw.createData()
     rng = np.random.default_rng(11)
     for _ in range(20):
         q = np.array([rng.uniform(*spec.position_limits[j]) for j in spec.controlled_joints])
         q[:2] = rng.uniform(-2.0, 2.0, 2)
-        pin.framesForwardKinematics(processed, pd, q)
-        pin.framesForwardKinematics(raw, rd, _raw_q(raw, spec.controlled_joints, q))
-        for frame in spec.tool_frames.values():
-            a = pd.oMf[processed.getFrameId(frame)]
-            b = rd.oMf[raw.getFrameId(frame)]
-            np.testing.assert_allclose(a.translation, b.translation, atol=1e-9)
-            np.testing.assert_allclose(a.rotation, b.rotation, atol=1e-9)
+        _assert_same_tool_frames(spec, processed, raw, q)
 
 
 @pytest.mark.parametrize("name", ["pr2", "tiago"])
