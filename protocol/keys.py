@@ -37,6 +37,11 @@ def command(robot: str) -> str:
     return f"{ROOT}/{check_name(robot, 'robot')}/sim/command"
 
 
+def sim_status(robot: str) -> str:
+    """The sim's own status of one robot's world (its command watchdog), on start and change."""
+    return f"{ROOT}/{check_name(robot, 'robot')}/sim/status"
+
+
 def facts(robot: str) -> str:
     """Qualitative facts of one robot's control loop, published on reasoning ticks."""
     return f"{ROOT}/{check_name(robot, 'robot')}/facts"

@@ -320,3 +320,30 @@ class TheoryEvent(Message):
     def validate(self) -> None:
         if self.kind not in self.KINDS:
             raise ProtocolError("bad_field", f"kbs.TheoryEvent.kind must be one of {self.KINDS}")
+
+
+@dataclass
+class SimStatus(Message):
+    """The sim's own status: whether its command watchdog holds the robot still.
+
+    Realtime only: with no fresh command for ``command_timeout`` wall seconds (a dead or stalled
+    controller) the sim sets a zero joint velocity and publishes ``watchdog: true`` with
+    ``reason``; the next command moves the robot again and clears it. Published at start and on
+    every change; ``command_age`` is the wall time since the last command (s).
+    """
+
+    SCHEMA = "kbs.SimStatus"
+    robot: str
+    seq: int
+    t: float
+    watchdog: bool = False
+    reason: str = ""
+    command_timeout: float = 0.0
+    command_age: float = 0.0
+
+    def validate(self) -> None:
+        _clock(self.SCHEMA, self.t, seq=self.seq)
+        for name in ("command_timeout", "command_age"):
+            value = float(getattr(self, name))
+            if not 0.0 <= value <= MAX_TIME:
+                raise ProtocolError("bad_field", f"{self.SCHEMA}.{name}: must be in [0, 1e9] s")

@@ -106,10 +106,10 @@ GRANTS: tuple[Grant, ...] = (
     ),
     Grant(
         "sim",
-        "publish `kbs/<robot>/sim/state`; hold `kbs/alive/sim/*`",
+        "publish `kbs/<robot>/sim/state`, `kbs/<robot>/sim/status`; hold `kbs/alive/sim/*`",
         ("sim",),
         (
-            (("put",), ("kbs/*/sim/state",)),
+            (("put",), ("kbs/*/sim/state", "kbs/*/sim/status")),
             (("liveliness_token",), ("kbs/alive/sim/**",)),
         ),
     ),

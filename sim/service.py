@@ -5,7 +5,12 @@
   While waiting, the same state is published again every ``republish`` wall seconds, so a
   controller that subscribed late still gets it (answer each ``seq`` once; repeats carry the
   same ``seq``).
-- realtime: advance at the wall clock's pace, applying whatever command arrived last.
+- realtime: advance at the wall clock's pace, applying whatever command arrived last. A command
+  watchdog brings the robot to rest (zero joint velocity, which the sim's actuators hold) once
+  no command has arrived for ``command_timeout`` wall seconds (a dead or stalled controller),
+  logs it and publishes ``SimStatus(watchdog=True)`` on ``kbs/<robot>/sim/status``; the next
+  command moves the robot again and clears it. It arms at the first command (the robot is at
+  rest until then) and is off in lockstep, where the sim waits for every command anyway.
 
 A command is refused (logged with its reason, robot stopped) when it does not decode, names
 another robot, unknown joints, or carries NaN/inf or speeds far above the joint limits.
@@ -48,6 +53,8 @@ class ServiceOptions:
     max_time: float = 0.0  # sim seconds to run (0: until stopped)
     exit_on_done: bool = False
     speed: float = 1.0  # realtime: sim seconds per wall second
+    #: realtime: wall seconds without a command before the robot is brought to rest (0: never)
+    command_timeout: float = 0.1
 
 
 def plain(value: Any) -> Any:
@@ -137,6 +144,11 @@ class SimService:
         self.answered = -1  # last state seq a command answered
         self.done = False
         self.refused = 0
+        self.watchdog = False  # realtime: the robot is held still for want of commands
+        self._last_command: float | None = None  # wall time of the last command (monotonic)
+        self._status_pub = session.declare_publisher(
+            keys.sim_status(opts.robot), encoding=encoding("kbs.SimStatus")
+        )
         self._state_pub = session.declare_publisher(
             keys.state(opts.robot), encoding=encoding("kbs.State")
         )
@@ -189,8 +201,46 @@ class SimService:
         """Apply every waiting command in order; True if one answered the current state."""
         hit = False
         for sample in drain(self._cmd_sub.handler):
+            self._last_command = time.monotonic()
             hit = self._handle(payload_bytes(sample)) or hit
         return hit
+
+    # --- command watchdog (realtime) ----------------------------------------------------------
+
+    def _watch_commands(self) -> None:
+        """Hold the robot still when commands stopped coming; release on the next one."""
+        timeout = self.opts.command_timeout
+        if self.opts.lockstep or timeout <= 0 or self._last_command is None:
+            return
+        age = time.monotonic() - self._last_command
+        if self.watchdog and age < timeout:
+            self.watchdog = False
+            log.info("command watchdog: commands again at t=%.2f s, robot released", self.world.time)
+            self.publish_status("commands again", age)
+        elif not self.watchdog and age >= timeout and not self.done:
+            self.watchdog = True
+            self.world.hold()
+            reason = f"no command for {timeout:.2f} s: robot held still"
+            log.warning("command watchdog at t=%.2f s: %s", self.world.time, reason)
+            self.publish_status(reason, age)
+
+    def publish_status(self, reason: str, age: float = 0.0) -> None:
+        """Publish the sim's status (the watchdog's state) now."""
+        from protocol import SimStatus, encode
+
+        msg = SimStatus(
+            robot=self.opts.robot,
+            seq=self.seq,
+            t=self.world.time,
+            watchdog=self.watchdog,
+            reason=reason,
+            command_timeout=0.0 if self.opts.lockstep else self.opts.command_timeout,
+            command_age=max(0.0, age),
+        )
+        try:
+            self._status_pub.put(encode(msg))
+        except Exception as exc:  # a status must never stop the physics
+            log.warning("could not publish the sim status: %s", exc)
 
     # --- loop ---------------------------------------------------------------------------------
 
@@ -231,6 +281,7 @@ class SimService:
         )
         if self.recorder is not None:
             self.recorder.maybe_capture()
+        self.publish_status("running")
         self.publish()
         wall0, sim0 = time.monotonic(), self.world.time
         last_pub = time.monotonic()
@@ -247,6 +298,7 @@ class SimService:
                     continue
             else:
                 self._drain()
+                self._watch_commands()
                 lag = (self.world.time - sim0) / self.opts.speed - (time.monotonic() - wall0)
                 if lag > 0:
                     self.stop_event.wait(lag)
@@ -263,7 +315,7 @@ class SimService:
 
     def close(self) -> None:
         """Undeclare the publisher, subscriber and token (the session is closed by its owner)."""
-        for ent in (self._cmd_sub, self._state_pub, self._token):
+        for ent in (self._cmd_sub, self._state_pub, self._status_pub, self._token):
             try:
                 ent.undeclare()
             except Exception:  # closing must not fail

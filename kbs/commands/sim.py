@@ -54,6 +54,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--exit-on-done", action="store_true", help="stop when a command says the task is done"
     )
+    parser.add_argument(
+        "--command-timeout",
+        type=float,
+        default=0.1,
+        metavar="S",
+        help="realtime: bring the robot to rest after S wall seconds without a command "
+        "(default 0.1; 0 turns the watchdog off)",
+    )
     parser.add_argument("--view", action="store_true", help="open the MuJoCo viewer (display)")
     parser.add_argument(
         "--record",
@@ -128,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
         rate=args.rate,
         max_time=args.max_time,
         exit_on_done=args.exit_on_done,
+        command_timeout=args.command_timeout,
     )
     try:
         with session_from_args(args) as session:

@@ -1,0 +1,92 @@
+"""The realtime sim's command watchdog (issue 19, O3): with no fresh command for its timeout the
+robot is brought to rest, the sim says so in its status and its log, and the next command moves
+the robot again. A real `kbs sim --realtime` over a real Zenoh session on a free loopback port.
+"""
+
+from __future__ import annotations
+
+import queue
+import statistics
+import time
+
+import numpy as np
+
+from protocol import SimStatus, decode, keys
+
+#: Joint speed under which the robot counts as at rest (rad/s or m/s).
+REST = 1e-6
+
+
+def _moving_until_rest(sim, statuses, qd) -> float:
+    """Command ``qd`` for 0.4 s, stop commanding; wall seconds from the last command to rest."""
+    t_end = time.monotonic() + 0.4
+    while time.monotonic() < t_end:
+        st = sim.next_state()
+        sim.command(st, qd)
+        last_command = time.monotonic()
+    assert np.max(np.abs(sim.next_state().qd)) > 0.05, "the commanded robot moves"
+    while True:
+        st = sim.next_state(timeout=5.0)
+        if np.max(np.abs(st.qd)) < REST:
+            stopped = time.monotonic() - last_command
+            break
+        assert time.monotonic() - last_command < 2.0, "the robot kept moving without commands"
+    status = statuses.get(timeout=5.0)
+    assert status.watchdog and "no command for 0.10 s" in status.reason, status
+    q_rest = st.q.copy()
+    for _ in range(5):  # and it stays at rest
+        st = sim.next_state()
+        np.testing.assert_array_equal(st.q, q_rest)
+    return stopped
+
+
+def test_realtime_sim_brings_the_robot_to_rest_without_commands_and_resumes(start_sim) -> None:
+    sim = start_sim(
+        ["--scene", "pour", "--robot", "pr2", "--realtime", "--command-timeout", "0.1"]
+    )
+    statuses: queue.Queue[SimStatus] = queue.Queue()
+    sub = sim.session.declare_subscriber(
+        keys.sim_status("pr2"), lambda s: statuses.put(decode(s.payload.to_bytes(), SimStatus))
+    )
+    try:
+        st = sim.next_state()
+        while not statuses.empty():  # the status at start: not engaged
+            assert not statuses.get().watchdog
+        qd = np.zeros(len(st.joint_names))
+        qd[1] = 0.1  # base_y at 10 cm/s
+        stops = []
+        for _ in range(5):
+            stops.append(_moving_until_rest(sim, statuses, qd))
+            # the next command moves the robot again and clears the watchdog
+            st = sim.next_state()
+            sim.command(st, qd)
+            released = statuses.get(timeout=5.0)
+            assert not released.watchdog, released
+        print(
+            f"\nwatchdog stop time (last command -> joint speeds < {REST:g}), timeout 0.10 s: "
+            f"median {statistics.median(stops) * 1000:.0f} ms, max {max(stops) * 1000:.0f} ms "
+            f"over {len(stops)} stops"
+        )
+        assert all(0.09 < s < 0.5 for s in stops), stops
+    finally:
+        sub.undeclare()
+    code, err = sim.terminate()
+    assert code == 0, err
+    assert err.count("command watchdog at t=") == 5, err
+    assert "robot released" in err
+
+
+def test_lockstep_sim_has_no_watchdog(start_sim) -> None:
+    """Lockstep waits for each command: a slow controller is no reason to stop the robot."""
+    sim = start_sim(["--scene", "pour", "--robot", "pr2", "--command-timeout", "0.05"])
+    st = sim.next_state()
+    qd = np.zeros(len(st.joint_names))
+    qd[1] = 0.1
+    sim.command(st, qd)
+    st = sim.next_state()
+    time.sleep(0.3)  # far above the timeout
+    sim.command(st, qd)
+    st = sim.next_state()
+    assert abs(st.qd[1] - 0.1) < 1e-9
+    code, err = sim.terminate()
+    assert code == 0 and "watchdog at" not in err, err
