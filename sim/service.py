@@ -215,7 +215,9 @@ class SimService:
         age = time.monotonic() - self._last_command
         if self.watchdog and age < timeout:
             self.watchdog = False
-            log.info("command watchdog: commands again at t=%.2f s, robot released", self.world.time)
+            log.info(
+                "command watchdog: commands again at t=%.2f s, robot released", self.world.time
+            )
             self.publish_status("commands again", age)
         elif not self.watchdog and age >= timeout and not self.done:
             self.watchdog = True

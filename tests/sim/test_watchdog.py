@@ -41,9 +41,7 @@ def _moving_until_rest(sim, statuses, qd) -> float:
 
 
 def test_realtime_sim_brings_the_robot_to_rest_without_commands_and_resumes(start_sim) -> None:
-    sim = start_sim(
-        ["--scene", "pour", "--robot", "pr2", "--realtime", "--command-timeout", "0.1"]
-    )
+    sim = start_sim(["--scene", "pour", "--robot", "pr2", "--realtime", "--command-timeout", "0.1"])
     statuses: queue.Queue[SimStatus] = queue.Queue()
     sub = sim.session.declare_subscriber(
         keys.sim_status("pr2"), lambda s: statuses.put(decode(s.payload.to_bytes(), SimStatus))
