@@ -38,6 +38,19 @@ FOLLOW_FIFO = 32768
 #: run that started 2.8 s after launch). Retrying this often, it joins before the reasoner has
 #: loaded its theories, so before any decision can exist.
 FOLLOW_CONNECT_RETRY_MS = 50
+#: Wall seconds between two checks that every child is still running, whatever the traffic (a
+#: check only when the bus was idle never came in a busy run: a reasoner killed mid-run was
+#: blamed on the time budget 239 s later).
+CRASH_CHECK_S = 0.2
+#: Wall seconds the follower waits, after the controller's final status, for the decision on the
+#: last facts it saw. Status and decision come from two processes by two routes, so the status
+#: can overtake the run's last decision (about 1 run in 3); the journal must still have it.
+END_WAIT_S = 2.0
+#: The reasoner's period (sim s between two facts); decisions much slower are said in the trace.
+REASONER_PERIOD_S = 0.1
+#: Decisions this many periods apart (median of the last ``SLOW_WINDOW``) are "slower".
+SLOW_FACTOR = 2.0
+SLOW_WINDOW = 20
 
 
 @dataclasses.dataclass
@@ -63,6 +76,8 @@ class RunConfig:
     extra_controller_args: tuple[str, ...] = ()
     #: cert folder of the secure profile (``kbs certs``): TLS, mTLS and access control
     secure: Path | None = None
+    #: realtime: the sim's command watchdog (``kbs sim --command-timeout``; None: its default)
+    command_timeout: float | None = None
 
     @property
     def theory_name(self) -> str:
@@ -93,6 +108,10 @@ class RunResult:
     series: list[tuple[float, dict[str, float], list[str]]]
     message: str = ""
     logs: dict[str, str] = dataclasses.field(default_factory=dict)
+    #: the role of the child whose death ended the run (``ended == "crashed"``)
+    crashed: str = ""
+    #: the folder of the children's logs
+    log_dir: str = ""
 
 
 def _death_signal() -> Callable[[], None] | None:
@@ -125,6 +144,8 @@ def child_commands(cfg: RunConfig, endpoint: str) -> dict[str, list[str]]:
     sim += ["--connect", endpoint]
     if cfg.friction is not None:
         sim += ["--friction", str(cfg.friction)]
+    if not cfg.lockstep and cfg.command_timeout is not None:
+        sim += ["--command-timeout", str(cfg.command_timeout)]
     if cfg.view:
         sim.append("--view")
     if cfg.record:
@@ -152,6 +173,7 @@ class Launcher:
         self.on_event = on_event or (lambda ev: None)
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.logs: dict[str, Path] = {}
+        self.log_dir: Path | None = None  # the folder of this run's logs, once started
         self._interrupted = False
         self.endpoint: str | None = None  # the bus of the run, for observers such as tests
         self.ready = threading.Event()  # set once the three liveliness tokens are seen
@@ -165,6 +187,7 @@ class Launcher:
         log_dir = self.cfg.log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / "kbs-runs"
         log_dir = log_dir / f"{self.cfg.task}-{self.cfg.seed}-{os.getpid()}-{int(time.time())}"
         log_dir.mkdir(parents=True, exist_ok=True)
+        self.log_dir = log_dir
         env = dict(os.environ)
         for name in (ENV_CONFIG, ENV_SECURE, ENV_IDENTITY):
             env.pop(name, None)  # the local bus is self-contained
@@ -215,6 +238,15 @@ class Launcher:
                 return role
         return None
 
+    def _died(self, role: str, follow: _Follower) -> bool:
+        """Whether the exit of ``role`` is a crash, not the end of a run the follower saw.
+
+        A child killed by a signal always crashed; one that exited by itself (the controller
+        after its final status) ended the run if the follower has that final status.
+        """
+        code = self.procs[role].returncode
+        return code is None or code < 0 or (follow.end is None and not follow.ending)
+
     # -- the run -----------------------------------------------------------------------------
 
     def run(self) -> RunResult:
@@ -234,7 +266,7 @@ class Launcher:
             endpoint = self.endpoint = tls_endpoint(endpoint)
         start_wall = time.monotonic()
         follow = _Follower(self.cfg, self.on_event)
-        ended, message = "timeout", ""
+        ended, message, crashed = "timeout", "", ""
         old_handlers = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
         main_thread = threading.current_thread() is threading.main_thread()
         if main_thread:  # eval runs several launchers from worker threads
@@ -242,6 +274,7 @@ class Launcher:
         r = self.cfg.robot
         try:
             self._start(endpoint)
+            self.on_event(TraceEvent(0.0, "logs", f"{self.log_dir}"))
             with _follower_session(endpoint, secure) as session:
                 kinds = {
                     keys.decision(r): "decision",
@@ -249,9 +282,12 @@ class Launcher:
                     keys.state(r): "state",
                     keys.facts(r): "facts",
                 }  # the robot's other keys (its commands) are not followed
+                kinds[keys.sim_status(r)] = "sim_status"
                 sub = session.declare_subscriber(
                     f"{keys.ROOT}/{r}/**", zenoh.handlers.FifoChannel(FOLLOW_FIFO)
                 )
+                # the reasoner's theory events (swaps, refusals): a few per run
+                events = session.declare_subscriber(keys.EVENTS, zenoh.handlers.FifoChannel(256))
 
                 def take(sample: Any) -> None:
                     kind = kinds.get(str(sample.key_expr))
@@ -281,34 +317,39 @@ class Launcher:
                         f"{endpoint} (attach: kbs theories {attach}--connect {endpoint})",
                     )
                 )
+                next_check = time.monotonic() + CRASH_CHECK_S
                 while not self._interrupted:
-                    if time.monotonic() - start_wall > self.cfg.max_wall_s:
+                    now = time.monotonic()
+                    if now - start_wall > self.cfg.max_wall_s:
                         ended, message = "timeout", f"wall time above {self.cfg.max_wall_s} s"
                         break
-                    sample = recv_within(sub.handler, 0.2)
-                    if sample is None:
+                    for ev in drain(events.handler):
+                        follow.handle("event", payload_bytes(ev))
+                    if now >= next_check:  # whatever the traffic, every CRASH_CHECK_S
+                        next_check = now + CRASH_CHECK_S
                         if (role := self._crashed()) is not None:
-                            time.sleep(0.3)  # a last status may still be on its way
-                            for late in drain(sub.handler):
+                            if self._died(role, follow):
+                                raise _Crash(role)
+                            for late in drain(sub.handler):  # its final status is in
                                 take(late)
-                                if follow.end is not None:
-                                    break
-                            if follow.end is None:
-                                raise _Crash(role) from None
-                        else:
-                            continue
-                    else:
+                            follow.finish()
+                    sample = recv_within(sub.handler, CRASH_CHECK_S)
+                    if sample is not None:
                         take(sample)
+                    follow.tick()
                     if follow.end is not None:
                         ended, message = follow.end
                         break
                 else:
                     ended = "interrupted"
                 sub.undeclare()
+                events.undeclare()
         except _Crash as crash:
-            ended = "crashed"
+            ended, crashed = "crashed", crash.role
             code = self.procs[crash.role].returncode
-            message = f"{crash.role} exited with code {code}:\n{self.log_tail(crash.role)}"
+            how = f"was killed by signal {-code}" if code < 0 else f"exited with code {code}"
+            message = f"{crash.role} {how}:\n{self.log_tail(crash.role)}"
+            self.on_event(TraceEvent(follow.sim_time, "crashed", f"{crash.role} {how}"))
         except _Stop:
             pass
         finally:
@@ -327,6 +368,8 @@ class Launcher:
             series=follow.series,
             message=message,
             logs={k: str(v) for k, v in self.logs.items()},
+            crashed=crashed,
+            log_dir=str(self.log_dir or ""),
         )
 
 
@@ -374,6 +417,29 @@ class _Follower:
         self._pending: list[Any] = []  # decisions waiting for their facts (journal)
         #: trace entries whose decision came before its facts, by facts seq (filled on arrival)
         self._entries_awaiting: dict[int, dict[str, Any]] = {}
+        #: the controller's final status, seen while the decision on its last facts is not yet
+        #: (``end`` once it is, or after ``END_WAIT_S``), and when it came (monotonic)
+        self.ending: tuple[str, str] | None = None
+        self._ending_since = 0.0
+        self._last_facts_seq = -1  # the newest facts seen
+        self._last_decided = -1  # the newest facts answered by a decision
+        #: facts seqs already journaled or waiting to be: a decision on facts the controller
+        #: sent again (lockstep resend after 0.3 s without an answer) is journaled once
+        self._journaled: set[int] = set()
+        #: arrival (monotonic) and reasoner time (s) of the latest decisions (slow check)
+        self._decided_at: list[tuple[float, float]] = []
+        self._said_slow = False
+
+    def tick(self, now: float | None = None) -> None:
+        """End a run whose final status has waited ``END_WAIT_S`` for its last decision."""
+        now = time.monotonic() if now is None else now
+        if self.ending is not None and now - self._ending_since >= END_WAIT_S:
+            self.finish()
+
+    def finish(self) -> None:
+        """End the run now with the final status seen, if any (its last decision or not)."""
+        if self.ending is not None and self.end is None:
+            self.end = self.ending
 
     def close(self) -> None:
         """Write what is still pending and close the journal, if any."""
@@ -425,6 +491,7 @@ class _Follower:
             f = p.try_decode(payload, p.Facts)
             if isinstance(f, p.ProtocolError):
                 return
+            self._last_facts_seq = max(self._last_facts_seq, f.seq)
             self._facts[f.seq] = {
                 "facts": f.facts,
                 "goal": f.goal,
@@ -439,8 +506,8 @@ class _Follower:
                 self._flush_journal()
         elif kind == "state":
             st = p.try_decode(payload, p.State)
-            if isinstance(st, p.ProtocolError):
-                return
+            if isinstance(st, p.ProtocolError) or self.ending is not None:
+                return  # a state after the final status does not count
             self.sim_time, self.measures = st.t, dict(st.measures)
             self._measures_at[st.t] = self.measures
             _keep_newest(self._measures_at, 256)
@@ -461,9 +528,16 @@ class _Follower:
                 return
             if d.error:
                 self.on_event(TraceEvent(d.t, "error", f"reasoner: {d.error}"))
-            if self._journal is not None:
+            again = d.facts_seq in self._journaled  # the answer to facts sent twice
+            if d.facts_seq != p.Decision.UNREAD and not again:
+                self._journaled.add(d.facts_seq)
+                self._last_decided = max(self._last_decided, d.facts_seq)
+                self._check_pace(d.t, float(d.timing.get("total_ms", 0.0)) / 1000.0)
+            if self._journal is not None and not again:
                 self._pending.append(d)
                 self._flush_journal()
+            if self.ending is not None and self._last_decided >= self._last_facts_seq:
+                self.finish()  # the run's last decision is in
             rules = {k: sorted(v) for k, v in d.rules.items()}
             if sorted(d.perform) != self.perform or rules != self._rules:
                 # a new primitive set, or the same one now concluded by other rules
@@ -489,7 +563,7 @@ class _Follower:
                 )
         elif kind == "status":
             s = p.try_decode(payload, p.Status)
-            if isinstance(s, p.ProtocolError):
+            if isinstance(s, p.ProtocolError) or self.ending is not None:
                 return
             if s.phase != self._last_phase and s.phase in ("safe_stop", "running"):
                 if s.phase == "safe_stop" or self._last_phase == "safe_stop":
@@ -497,7 +571,56 @@ class _Follower:
             self._last_phase = s.phase
             if s.phase in ("done", "failed"):
                 self.outcome = dict(s.outcome)
-                self.end = (s.phase, s.reason)
+                self.ending, self._ending_since = (s.phase, s.reason), time.monotonic()
+                if self._last_decided >= self._last_facts_seq:
+                    self.finish()  # else wait (bounded, ``tick``) for the last decision
+        elif kind == "sim_status":
+            ss = p.try_decode(payload, p.SimStatus)
+            if isinstance(ss, p.ProtocolError):
+                return
+            if ss.watchdog:
+                self.on_event(TraceEvent(ss.t, "watchdog", f"sim: {ss.reason}"))
+            elif ss.reason == "commands again":
+                self.on_event(TraceEvent(ss.t, "watchdog", "sim: commands again, robot moves"))
+        elif kind == "event":
+            ev = p.try_decode(payload, p.TheoryEvent)
+            if isinstance(ev, p.ProtocolError) or ev.kind == "loaded":
+                return
+            if ev.kind == "rejected":
+                text = f"{ev.name} refused, still {ev.version or 'none'}"
+                self.on_event(TraceEvent(self.sim_time, "theory", text))
+                for line in ev.diagnostics:
+                    self.on_event(TraceEvent(self.sim_time, "theory", f"  {line}"))
+            elif ev.kind == "swapped":
+                text = f"{ev.name} swapped: {ev.previous or 'none'} -> {ev.version}"
+                self.on_event(TraceEvent(self.sim_time, "theory", text))
+            else:
+                self.on_event(TraceEvent(self.sim_time, "theory", f"{ev.name} {ev.kind}"))
+
+    def _check_pace(self, t: float, took: float, now: float | None = None) -> None:
+        """Say once when decisions come slower than the reasoner's period.
+
+        How often they come is the median of the last ``SLOW_WINDOW`` gaps between their
+        arrivals (realtime: the wall clock is the sim's) or of the reasoner's own time per
+        decision (``timing.total_ms``; lockstep waits for it, whatever the wall clock does).
+        """
+        now = time.monotonic() if now is None else now
+        self._decided_at.append((now, took))
+        del self._decided_at[:-SLOW_WINDOW]
+        if self._said_slow or len(self._decided_at) < SLOW_WINDOW:
+            return
+        every = sorted(x[1] for x in self._decided_at)[SLOW_WINDOW // 2]
+        if not self.cfg.lockstep:
+            arrivals = [x[0] for x in self._decided_at]
+            gaps = sorted(b - a for a, b in zip(arrivals, arrivals[1:], strict=False))
+            every = max(every, gaps[len(gaps) // 2])
+        if every > SLOW_FACTOR * REASONER_PERIOD_S:
+            self._said_slow = True
+            text = (
+                f"reasoner: decisions every {every:.2f} s, "
+                f"slower than its {REASONER_PERIOD_S:.2f} s period"
+            )
+            self.on_event(TraceEvent(t, "slow", text))
 
 
 def _keep_newest(d: dict[Any, Any], n: int) -> None:

@@ -67,6 +67,8 @@ def summarize(task: str, goal: float | None, result: RunResult) -> dict[str, Any
         "wall_s": round(result.wall_s, 2),
         "message": result.message,
     }
+    if result.ended == "crashed":  # which child died (only then: records stay comparable)
+        rec["crashed"] = result.crashed
     rec["success"] = judge(task, rec)
     return rec
 
@@ -74,8 +76,9 @@ def summarize(task: str, goal: float | None, result: RunResult) -> dict[str, Any
 def format_outcome(task: str, rec: dict[str, Any]) -> str:
     """A few human lines: what was poured, spilled, the goal error and the time taken."""
     unit = "cubes" if task == "scrape" else "particles"
+    how = f" ({rec['crashed']})" if rec.get("crashed") else ""
     lines = [
-        f"outcome: {rec['ended']}{' (success)' if rec['success'] else ''}",
+        f"outcome: {rec['ended']}{how}{' (success)' if rec['success'] else ''}",
         f"  poured {rec['poured']:g} {unit} for a goal of {rec['goal']:g}: "
         f"goal error {rec['goal_error']:+g}, spilled {rec['spilled']:g}",
         f"  sim time {rec['duration_s']:.1f} s, wall {rec['wall_s']:.1f} s",

@@ -44,6 +44,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="write every reasoning cycle (facts with values, decision, measures) as JSON lines",
     )
+    parser.add_argument(
+        "--command-timeout",
+        type=float,
+        metavar="S",
+        help="realtime: the sim holds the robot still after S s without a command (default 0.1)",
+    )
     parser.add_argument("-q", "--quiet", action="store_true", help="only the outcome")
 
 
@@ -77,6 +83,7 @@ def config_from_args(args: argparse.Namespace, task: str):
         max_sim_s=args.max_sim_s or DEFAULT_MAX_SIM_S[task],
         max_wall_s=args.max_wall_s,
         secure=getattr(args, "secure", None),
+        command_timeout=getattr(args, "command_timeout", None),
     )
 
 

@@ -1,0 +1,151 @@
+"""The follower's end of a run (issue 19): the run's last decision is never lost to the
+controller's final status overtaking it, a decision on facts sent twice is journaled once, and
+the trace says what the sim's watchdog and the reasoner's theory events did. The follower is fed
+messages directly, in the orders the bus can deliver them; no bus."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+import protocol as p
+from kbs import launcher
+from kbs.launcher import RunConfig, TraceEvent, _Follower
+
+
+def state(seq: int) -> bytes:
+    return p.State(
+        robot="pr2",
+        seq=seq,
+        t=seq * 0.02,
+        joint_names=["a"],
+        q=np.zeros(1),
+        qd=np.zeros(1),
+        measures={"in_destination": float(seq)},
+    ).encode()
+
+
+def facts(seq: int) -> bytes:
+    t = seq * 5 * 0.02
+    return p.Facts(robot="pr2", seq=seq, t=t, theory="pour", facts={"isTilted(cup)": 0.5}).encode()
+
+
+def decision(facts_seq: int, perform: str = "increaseTilting(cup)", total_ms: float = 1.0):
+    return p.Decision(
+        robot="pr2",
+        seq=facts_seq,
+        t=facts_seq * 5 * 0.02,
+        facts_seq=facts_seq,
+        theory="pour",
+        version="v",
+        perform=[perform],
+        query=[],
+        timing={"total_ms": total_ms},
+    ).encode()
+
+
+def done() -> bytes:
+    return p.Status(robot="pr2", seq=9, t=1.0, phase="done", reason="goal reached").encode()
+
+
+def cycle(follow: _Follower, seq: int, **kw) -> None:
+    follow.handle("state", state(seq * 5))
+    follow.handle("facts", facts(seq))
+    follow.handle("decision", decision(seq, **kw))
+
+
+def lines(path) -> list[dict]:
+    return [json.loads(x) for x in path.read_text().splitlines()]
+
+
+def test_the_last_decision_is_journaled_when_the_done_status_overtakes_it(tmp_path) -> None:
+    journal = tmp_path / "j.jsonl"
+    follow = _Follower(RunConfig(task="pour", journal=journal), lambda ev: None)
+    for k in range(3):
+        cycle(follow, k)
+    # the last cycle: the facts, then the controller's done status before the decision
+    follow.handle("state", state(15))
+    follow.handle("facts", facts(3))
+    follow.handle("status", done())
+    assert follow.end is None, "the run waits for the decision on its last facts"
+    follow.handle("state", state(16))  # after the final status: does not count
+    follow.tick()
+    assert follow.end is None
+    follow.handle("decision", decision(3, perform="decreaseTilting(cup)"))
+    assert follow.end == ("done", "goal reached")
+    follow.close()
+    assert [x["seq"] for x in lines(journal)] == [0, 1, 2, 3]
+    assert follow.decisions[-1]["perform"] == ["decreaseTilting(cup)"]
+    assert follow.sim_time == 15 * 0.02 and follow.measures["in_destination"] == 15
+
+
+def test_the_final_status_ends_at_once_when_nothing_is_outstanding_and_waits_bounded(
+    tmp_path,
+) -> None:
+    follow = _Follower(RunConfig(task="pour"), lambda ev: None)
+    cycle(follow, 0)
+    follow.handle("status", done())
+    assert follow.end == ("done", "goal reached")  # its last decision was already in
+
+    follow = _Follower(RunConfig(task="pour"), lambda ev: None)
+    cycle(follow, 0)
+    follow.handle("facts", facts(1))
+    follow.handle("status", done())
+    assert follow.end is None
+    follow.tick(follow._ending_since + launcher.END_WAIT_S - 0.1)
+    assert follow.end is None
+    follow.tick(follow._ending_since + launcher.END_WAIT_S)  # the reasoner never answered
+    assert follow.end == ("done", "goal reached")
+
+
+def test_a_decision_on_facts_sent_twice_is_journaled_once(tmp_path) -> None:
+    journal = tmp_path / "j.jsonl"
+    follow = _Follower(RunConfig(task="pour", journal=journal), lambda ev: None)
+    cycle(follow, 0)
+    follow.handle("state", state(5))
+    follow.handle("facts", facts(1))
+    follow.handle("facts", facts(1))  # the lockstep resend after 0.3 s without an answer
+    follow.handle("decision", decision(1))
+    follow.handle("decision", decision(1))  # the reasoner answered both
+    cycle(follow, 2)
+    follow.close()
+    assert [x["seq"] for x in lines(journal)] == [0, 1, 2]
+
+
+def test_the_trace_says_refused_and_swapped_theories_and_the_sim_watchdog() -> None:
+    events: list[TraceEvent] = []
+    follow = _Follower(RunConfig(task="pour"), events.append)
+    diag = "pour.dfl:80:17: unbalanced parentheses"
+    follow.handle(
+        "event",
+        p.TheoryEvent(
+            name="pour", kind="rejected", version="abc", previous="abc", diagnostics=[diag]
+        ).encode(),
+    )
+    follow.handle(
+        "event", p.TheoryEvent(name="pour", kind="swapped", version="def", previous="abc").encode()
+    )
+    follow.handle(
+        "sim_status",
+        p.SimStatus(robot="pr2", seq=3, t=0.06, watchdog=True, reason="no command").encode(),
+    )
+    texts = [ev.text for ev in events]
+    assert any(diag in x for x in texts), texts
+    assert any("abc -> def" in x for x in texts), texts
+    assert any(ev.kind == "watchdog" and "no command" in ev.text for ev in events)
+
+
+def test_the_trace_says_once_when_decisions_are_slower_than_the_period() -> None:
+    events: list[TraceEvent] = []
+    follow = _Follower(RunConfig(task="pour"), events.append)
+    for k in range(3 * launcher.SLOW_WINDOW):
+        cycle(follow, k, total_ms=410.0)
+    slow = [ev.text for ev in events if ev.kind == "slow"]
+    assert slow == ["reasoner: decisions every 0.41 s, slower than its 0.10 s period"]
+
+    events.clear()
+    follow = _Follower(RunConfig(task="pour"), events.append)
+    for k in range(3 * launcher.SLOW_WINDOW):
+        cycle(follow, k, total_ms=3.0)
+    assert not [ev for ev in events if ev.kind == "slow"]
