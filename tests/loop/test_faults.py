@@ -93,6 +93,7 @@ def test_a_reasoner_killed_mid_run_is_reported_within_a_second_and_the_others_st
         os.kill(kids["reasoner"], signal.SIGKILL)
         killed = time.monotonic()
         reported, _ = up.wait_for(r"crashed\s+reasoner was killed by signal 9", 10)
+        print(f"\nkill -9 of the reasoner reported after {(reported - killed) * 1000:.0f} ms")
         assert reported - killed < 1.0, f"reported {reported - killed:.2f} s after the kill"
         up.proc.wait(timeout=15)
         up._reader.join(timeout=5)
