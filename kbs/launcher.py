@@ -46,6 +46,9 @@ CRASH_CHECK_S = 0.2
 #: last facts it saw. Status and decision come from two processes by two routes, so the status
 #: can overtake the run's last decision (about 1 run in 3); the journal must still have it.
 END_WAIT_S = 2.0
+#: Wall seconds a child that exited by itself (code >= 0) has for its final status to arrive
+#: before its exit counts as a crash.
+EXIT_GRACE_S = 0.3
 #: The reasoner's period (sim s between two facts); decisions much slower are said in the trace.
 REASONER_PERIOD_S = 0.1
 #: Decisions this many periods apart (median of the last ``SLOW_WINDOW``) are "slower".
@@ -238,14 +241,17 @@ class Launcher:
                 return role
         return None
 
-    def _died(self, role: str, follow: _Follower) -> bool:
+    def _died(self, role: str, follow: _Follower, grace_over: bool) -> bool:
         """Whether the exit of ``role`` is a crash, not the end of a run the follower saw.
 
         A child killed by a signal always crashed; one that exited by itself (the controller
-        after its final status) ended the run if the follower has that final status.
+        after its final status) ended the run if the follower has that final status, which
+        may still be on its way until ``grace_over``.
         """
         code = self.procs[role].returncode
-        return code is None or code < 0 or (follow.end is None and not follow.ending)
+        if code is None or code < 0:
+            return True
+        return grace_over and follow.end is None and follow.ending is None
 
     # -- the run -----------------------------------------------------------------------------
 
@@ -318,6 +324,7 @@ class Launcher:
                     )
                 )
                 next_check = time.monotonic() + CRASH_CHECK_S
+                exited_at: float | None = None  # when a child was first seen to have exited
                 while not self._interrupted:
                     now = time.monotonic()
                     if now - start_wall > self.cfg.max_wall_s:
@@ -328,11 +335,11 @@ class Launcher:
                     if now >= next_check:  # whatever the traffic, every CRASH_CHECK_S
                         next_check = now + CRASH_CHECK_S
                         if (role := self._crashed()) is not None:
-                            if self._died(role, follow):
+                            exited_at = now if exited_at is None else exited_at
+                            if self._died(role, follow, now - exited_at >= EXIT_GRACE_S):
                                 raise _Crash(role)
-                            for late in drain(sub.handler):  # its final status is in
-                                take(late)
-                            follow.finish()
+                            # exited by itself: its final status is in or still on its way,
+                            # and the run ends as that status says (``tick``)
                     sample = recv_within(sub.handler, CRASH_CHECK_S)
                     if sample is not None:
                         take(sample)
