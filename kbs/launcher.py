@@ -3,8 +3,13 @@
 The reasoner listens on a free loopback port and the others connect to it (peer mode, no
 router). The launcher joins the bus itself to wait for the three liveliness tokens, to follow the
 run (decisions, controller status, the sim's ground-truth measures) and to decide when it is over:
-the controller reports ``done`` or ``failed``, a child dies, the sim-time budget runs out, or the
-user presses Ctrl-C. Every child is then sent SIGTERM (SIGKILL after a grace period).
+the controller reports ``done`` or ``failed`` (then the follower waits, bounded, for the decision
+on the last facts it saw, which can arrive after the status), a child dies (checked every
+``CRASH_CHECK_S`` whatever the traffic: ``crashed`` naming it), the sim-time budget runs out, or
+the user presses Ctrl-C. Every child is then sent SIGTERM (SIGKILL after a grace period). The
+trace also says where the children's logs are, the reasoner's theory events (a refused swap with
+its ``file:line:col`` diagnostics, a swap with its new version), the sim's command watchdog and
+decisions slower than the reasoner's period.
 """
 
 from __future__ import annotations

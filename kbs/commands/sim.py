@@ -4,7 +4,9 @@ Publishes kbs/<robot>/sim/state every control period (joint positions and veloci
 poses, particle positions as float32 (n, 3), the scene description and ground-truth measures)
 and applies the latest joint velocity command from kbs/<robot>/sim/command. In --lockstep mode
 (default) it advances one period only when the command for the current state has arrived; in
---realtime mode it follows the wall clock. Liveliness token kbs/alive/sim/<robot>.
+--realtime mode it follows the wall clock, and brings the robot to rest when no command has
+come for --command-timeout seconds (0.1; a dead controller), saying so in its log and on
+kbs/<robot>/sim/status; the next command moves it again. Liveliness token kbs/alive/sim/<robot>.
 
 Examples:
   kbs sim --scene pour --robot pr2 --seed 3 --listen tcp/127.0.0.1:7450

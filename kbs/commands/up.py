@@ -2,8 +2,10 @@
 
 The compose script of the embedded default: three local processes on peer-to-peer Zenoh over a
 free loopback port (no router, no Docker). Waits for the three liveliness tokens, prints a live
-trace (each change of primitives with the rules behind it, fill level, spill), stops everything
-cleanly on completion, on Ctrl-C or when a child crashes, and prints the outcome.
+trace (its log folder first, each change of primitives with the rules behind it, fill level,
+spill, refused and swapped theories, the sim's watchdog), stops everything cleanly on completion,
+on Ctrl-C or when a child dies (reported within a second as `outcome: crashed (ROLE)`, exit 1),
+and prints the outcome.
 
 Examples:
   kbs up pour --goal 40 --seed 3

@@ -162,3 +162,16 @@ def test_endpoint_defaults(monkeypatch) -> None:
     monkeypatch.setenv("KBS_CONNECT", "tcp/router:7447")
     assert default_endpoints(**client) == ([], [])
     assert DEFAULT_LISTEN != REASONER_ENDPOINT
+
+
+def test_up_passes_the_command_timeout_to_a_realtime_sim_only() -> None:
+    from kbs.commands.up import config_from_args
+    from kbs.launcher import child_commands
+
+    assert parse("sim").command_timeout == 0.1
+    assert parse("sim", "--command-timeout", "0.25").command_timeout == 0.25
+    realtime = config_from_args(parse("up", "--realtime", "--command-timeout", "0.2"), "pour")
+    sim = child_commands(realtime, "tcp/127.0.0.1:1")["sim"]
+    assert sim[sim.index("--command-timeout") + 1] == "0.2"
+    lockstep = config_from_args(parse("up", "--command-timeout", "0.2"), "pour")
+    assert "--command-timeout" not in child_commands(lockstep, "tcp/127.0.0.1:1")["sim"]
