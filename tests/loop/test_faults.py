@@ -127,3 +127,22 @@ def test_a_refused_hot_swap_and_the_log_folder_are_in_the_trace(tmp_path: Path) 
         up.wait_for(r"theory\s+pour swapped: \w+ -> \w+", 30)
     finally:
         up.close()
+
+
+@pytest.mark.timeout(120)
+def test_a_stalled_controller_in_realtime_is_met_by_the_sims_watchdog_in_the_trace() -> None:
+    """SIGSTOP of the controller (no command comes, nobody died): the sim holds the robot
+    still and the trace says so; SIGCONT: commands again, and the run goes on."""
+    up = Up("pour", "--seed", "4", "--realtime")
+    try:
+        up.wait_for(r"decision\s+perform", 90)
+        ctl = up.children()["controller"]
+        os.kill(ctl, signal.SIGSTOP)
+        try:
+            up.wait_for(r"watchdog\s+sim: no command for 0\.10 s: robot held still", 10)
+        finally:
+            os.kill(ctl, signal.SIGCONT)
+        up.wait_for(r"watchdog\s+sim: commands again", 10)
+        assert up.proc.poll() is None, up.text()  # a stalled child is no crash
+    finally:
+        up.close()
