@@ -40,6 +40,9 @@ log = logging.getLogger("kbs.sim")
 #: (realtime) or as soon as it comes (lockstep: one command per state), so a handful at most
 #: wait; a full FIFO would block Zenoh's receiving thread, so it is sized far above that.
 COMMAND_FIFO = 1024
+#: States the sim must have published since the last command before the watchdog may hold the
+#: robot (besides the timeout): a controller cannot answer a state that was not yet sent.
+WATCHDOG_STATES = 2
 
 
 @dataclass
@@ -146,6 +149,7 @@ class SimService:
         self.refused = 0
         self.watchdog = False  # realtime: the robot is held still for want of commands
         self._last_command: float | None = None  # wall time of the last command (monotonic)
+        self._seq_at_command = 0  # the state seq when the last command came
         self._status_pub = session.declare_publisher(
             keys.sim_status(opts.robot), encoding=encoding("kbs.SimStatus")
         )
@@ -201,25 +205,33 @@ class SimService:
         """Apply every waiting command in order; True if one answered the current state."""
         hit = False
         for sample in drain(self._cmd_sub.handler):
-            self._last_command = time.monotonic()
+            self._last_command, self._seq_at_command = time.monotonic(), self.seq
             hit = self._handle(payload_bytes(sample)) or hit
         return hit
 
     # --- command watchdog (realtime) ----------------------------------------------------------
 
     def _watch_commands(self) -> None:
-        """Hold the robot still when commands stopped coming; release on the next one."""
+        """Hold the robot still when commands stopped coming; release on the next one.
+
+        Stale means ``command_timeout`` wall seconds and at least ``WATCHDOG_STATES`` states
+        published since the last command: a sim slowed down by a loaded machine, publishing a
+        state less often than the timeout, cannot expect commands more often than states.
+        """
         timeout = self.opts.command_timeout
         if self.opts.lockstep or timeout <= 0 or self._last_command is None:
             return
         age = time.monotonic() - self._last_command
-        if self.watchdog and age < timeout:
+        unanswered = self.seq - self._seq_at_command
+        if self.watchdog and unanswered == 0:
             self.watchdog = False
             log.info(
                 "command watchdog: commands again at t=%.2f s, robot released", self.world.time
             )
             self.publish_status("commands again", age)
-        elif not self.watchdog and age >= timeout and not self.done:
+        elif not self.watchdog and age >= timeout and unanswered >= WATCHDOG_STATES:
+            if self.done:
+                return
             self.watchdog = True
             self.world.hold()
             reason = f"no command for {timeout:.2f} s: robot held still"

@@ -65,7 +65,7 @@ def test_realtime_sim_brings_the_robot_to_rest_without_commands_and_resumes(star
             f"median {statistics.median(stops) * 1000:.0f} ms, max {max(stops) * 1000:.0f} ms "
             f"over {len(stops)} stops"
         )
-        assert all(0.09 < s < 0.5 for s in stops), stops
+        assert all(0.09 < s < 1.0 for s in stops), stops
     finally:
         sub.undeclare()
     code, err = sim.terminate()
