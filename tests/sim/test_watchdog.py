@@ -88,3 +88,52 @@ def test_lockstep_sim_has_no_watchdog(start_sim) -> None:
     assert abs(st.qd[1] - 0.1) < 1e-9
     code, err = sim.terminate()
     assert code == 0 and "watchdog at" not in err, err
+
+
+class _World:
+    time = 1.0
+
+    def __init__(self) -> None:
+        self.held = 0
+
+    def hold(self) -> None:
+        self.held += 1
+
+
+class _Pub:
+    def __init__(self) -> None:
+        self.sent: list[SimStatus] = []
+
+    def put(self, payload: bytes) -> None:
+        self.sent.append(decode(payload, SimStatus))
+
+
+def _service(timeout: float = 0.1):
+    """A SimService's watchdog alone, on a fake world and publisher (no bus, no MuJoCo)."""
+    from sim.service import ServiceOptions, SimService
+
+    svc = object.__new__(SimService)
+    svc.world, svc.opts = _World(), ServiceOptions(robot="pr2", lockstep=False)
+    svc.opts.command_timeout = timeout
+    svc.seq, svc.done, svc.watchdog = 10, False, False
+    svc._last_command, svc._seq_at_command = time.monotonic(), 10
+    svc._status_pub = _Pub()
+    return svc
+
+
+def test_a_sim_slower_than_the_timeout_is_no_reason_to_hold_the_robot() -> None:
+    """Under load one period can take more wall time than the timeout; a controller that
+    answers every state must not be held: the watchdog also needs 2 unanswered states."""
+    svc = _service()
+    svc._last_command -= 0.3  # the last command is 0.3 s old, but came for the state now
+    svc._watch_commands()
+    svc.seq += 1  # one state published since: its command may still be on its way
+    svc._watch_commands()
+    assert not svc.watchdog and svc.world.held == 0
+    svc.seq += 1  # two states and no command
+    svc._watch_commands()
+    assert svc.watchdog and svc.world.held == 1
+    assert svc._status_pub.sent[-1].watchdog
+    svc._last_command, svc._seq_at_command = time.monotonic(), svc.seq  # a command came
+    svc._watch_commands()
+    assert not svc.watchdog and not svc._status_pub.sent[-1].watchdog
