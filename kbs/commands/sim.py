@@ -4,7 +4,9 @@ Publishes kbs/<robot>/sim/state every control period (joint positions and veloci
 poses, particle positions as float32 (n, 3), the scene description and ground-truth measures)
 and applies the latest joint velocity command from kbs/<robot>/sim/command. In --lockstep mode
 (default) it advances one period only when the command for the current state has arrived; in
---realtime mode it follows the wall clock. Liveliness token kbs/alive/sim/<robot>.
+--realtime mode it follows the wall clock, and brings the robot to rest when no command has
+come for --command-timeout seconds (0.1; a dead controller), saying so in its log and on
+kbs/<robot>/sim/status; the next command moves it again. Liveliness token kbs/alive/sim/<robot>.
 
 Examples:
   kbs sim --scene pour --robot pr2 --seed 3 --listen tcp/127.0.0.1:7450
@@ -53,6 +55,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-time", type=float, default=0.0, help="stop after this sim time (s)")
     parser.add_argument(
         "--exit-on-done", action="store_true", help="stop when a command says the task is done"
+    )
+    parser.add_argument(
+        "--command-timeout",
+        type=float,
+        default=0.1,
+        metavar="S",
+        help="realtime: bring the robot to rest after S wall seconds without a command "
+        "(default 0.1; 0 turns the watchdog off)",
     )
     parser.add_argument("--view", action="store_true", help="open the MuJoCo viewer (display)")
     parser.add_argument(
@@ -128,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
         rate=args.rate,
         max_time=args.max_time,
         exit_on_done=args.exit_on_done,
+        command_timeout=args.command_timeout,
     )
     try:
         with session_from_args(args) as session:

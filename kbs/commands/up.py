@@ -2,8 +2,10 @@
 
 The compose script of the embedded default: three local processes on peer-to-peer Zenoh over a
 free loopback port (no router, no Docker). Waits for the three liveliness tokens, prints a live
-trace (each change of primitives with the rules behind it, fill level, spill), stops everything
-cleanly on completion, on Ctrl-C or when a child crashes, and prints the outcome.
+trace (its log folder first, each change of primitives with the rules behind it, fill level,
+spill, refused and swapped theories, the sim's watchdog), stops everything cleanly on completion,
+on Ctrl-C or when a child dies (reported within a second as `outcome: crashed (ROLE)`, exit 1),
+and prints the outcome.
 
 Examples:
   kbs up pour --goal 40 --seed 3
@@ -44,6 +46,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="write every reasoning cycle (facts with values, decision, measures) as JSON lines",
     )
+    parser.add_argument(
+        "--command-timeout",
+        type=float,
+        metavar="S",
+        help="realtime: the sim holds the robot still after S s without a command (default 0.1)",
+    )
     parser.add_argument("-q", "--quiet", action="store_true", help="only the outcome")
 
 
@@ -77,6 +85,7 @@ def config_from_args(args: argparse.Namespace, task: str):
         max_sim_s=args.max_sim_s or DEFAULT_MAX_SIM_S[task],
         max_wall_s=args.max_wall_s,
         secure=getattr(args, "secure", None),
+        command_timeout=getattr(args, "command_timeout", None),
     )
 
 
