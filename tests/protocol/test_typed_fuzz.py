@@ -53,6 +53,7 @@ def _examples() -> list[p.Message]:
             rules={"moveRight(cup)": ["23"]},
         ),
         p.Status(robot="r", seq=4, t=0.2, phase="running", perform=["x"]),
+        p.SimStatus(robot="r", seq=5, t=0.3, watchdog=True, reason="no command", command_age=0.2),
         p.InferRequest(facts=["a"], ask=["p(?x)"]),
         p.ExplainRequest(literal="a", facts=["b"]),
         p.InferReply(theory="pour", version="ab", result={"conclusions": {}}),
@@ -134,7 +135,7 @@ def _semantic_cases() -> list[tuple[str, str, Any]]:
     """Right types, wrong values: what only the messages' own checks can refuse."""
     big = 2**63
     out: list[tuple[str, str, Any]] = []
-    for name in ("State", "Command", "Facts", "Decision", "Status"):
+    for name in ("State", "Command", "Facts", "Decision", "Status", "SimStatus"):
         out += [(name, "seq", -1), (name, "seq", big), (name, "t", -0.1), (name, "t", 1e300)]
     out += [
         ("Command", "state_seq", -5),
@@ -153,6 +154,7 @@ def _semantic_cases() -> list[tuple[str, str, Any]]:
         ("Command", "qd", p.pack_array([1e6])),
         ("Command", "joint_names", ["j", "k"]),  # two names, one speed
         ("Status", "phase", "dancing"),
+        ("SimStatus", "command_age", -1.0),
         ("TheoryEvent", "kind", "exploded"),
     ]
     return out
@@ -174,7 +176,7 @@ def test_a_bad_value_in_any_field_is_refused(name: str, field: str, bad: Any) ->
 
 
 def test_every_message_round_trips() -> None:
-    """One valid example of each of the 14 message types survives encode and decode unchanged."""
+    """One valid example of each message type survives encode and decode unchanged."""
     exported = {
         n
         for n in p.__all__
