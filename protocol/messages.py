@@ -31,6 +31,16 @@ def _clock(schema: str, t: float, **seqs: int) -> None:
             raise ProtocolError("bad_field", f"{schema}.{name}: must be in [0, 2**53]")
 
 
+#: Longest ``epoch`` accepted (a run's random tag: 16 hex digits from its sender).
+MAX_EPOCH = 64
+
+
+def _epoch(schema: str, epoch: str) -> None:
+    """Refuse an absurdly long epoch (``""`` is an old peer's: unknown)."""
+    if len(epoch) > MAX_EPOCH:
+        raise ProtocolError("bad_field", f"{schema}.epoch: longer than {MAX_EPOCH} characters")
+
+
 def _joints(schema: str, names: list[str], *arrays: tuple[str, np.ndarray]) -> None:
     """One finite value per joint in each array, and joint names that are unique and non-empty."""
     n = len(names)
@@ -61,6 +71,8 @@ class State(Message):
     ``ball``, ``cubes``) to an (n, 3) float32 array of positions; ``scene`` describes the
     containers and roles (names, sizes) so facts can be computed from geometry; ``measures`` are
     the sim's ground-truth counts (in source, in destination, spilled, ...), for evaluation only.
+    ``epoch`` is the sim run's random tag, new at each sim start (``""``: an old sim, unknown);
+    ``seq`` and ``t`` move forward within one epoch.
     """
 
     SCHEMA = "kbs.State"
@@ -75,9 +87,11 @@ class State(Message):
     scene: dict[str, Any] = field(default_factory=dict)
     measures: dict[str, float] = field(default_factory=dict)
     lockstep: bool = False
+    epoch: str = ""
 
     def validate(self) -> None:
         _clock(self.SCHEMA, self.t, seq=self.seq)
+        _epoch(self.SCHEMA, self.epoch)
         _joints(self.SCHEMA, self.joint_names, ("q", self.q), ("qd", self.qd))
         for group, arr in self.particles.items():
             if arr.ndim != 2 or arr.shape[1] != 3:
@@ -95,6 +109,7 @@ class Command(Message):
     """Joint velocity command (rad/s or m/s per joint) answering the state ``state_seq``.
 
     ``stop`` asks for zero velocity (safe stop) with ``reason``; ``done`` says the task ended.
+    ``epoch`` echoes the answered state's, so a sim can refuse commands meant for another run.
     """
 
     SCHEMA = "kbs.Command"
@@ -107,12 +122,14 @@ class Command(Message):
     stop: bool = False
     done: bool = False
     reason: str = ""
+    epoch: str = ""
 
     #: Largest joint speed accepted on the wire; the sim clamps to the URDF limits on top.
     MAX_SPEED = 10.0
 
     def validate(self) -> None:
         _clock(self.SCHEMA, self.t, seq=self.seq, state_seq=self.state_seq)
+        _epoch(self.SCHEMA, self.epoch)
         _joints(self.SCHEMA, self.joint_names, ("qd", self.qd))
         _finite("kbs.Command.qd", self.qd, self.MAX_SPEED)
 
@@ -125,6 +142,8 @@ class Facts(Message):
     (a distance, a count) or None; ``queries`` are the ``Q_`` conclusions being answered;
     ``goal`` is the task goal (``{"particles": 40}``). ``conclusions``/``explain`` ask the
     reasoner to add all tagged conclusions / the proof of each primitive to the decision.
+    ``epoch`` is the controller run's random tag (new at each start and each new sim run), which
+    the decision echoes: the controller takes only answers to facts of its own epoch.
     """
 
     SCHEMA = "kbs.Facts"
@@ -137,9 +156,11 @@ class Facts(Message):
     goal: dict[str, float] = field(default_factory=dict)
     conclusions: bool = False
     explain: bool = False
+    epoch: str = ""
 
     def validate(self) -> None:
         _clock(self.SCHEMA, self.t, seq=self.seq)
+        _epoch(self.SCHEMA, self.epoch)
         if len(self.facts) > _MAX_FACTS:
             raise ProtocolError("too_large", f"kbs.Facts: more than {_MAX_FACTS} facts")
 
@@ -151,7 +172,7 @@ class Decision(Message):
     ``theory``/``version`` name the exact theory text that decided; ``facts_seq`` echoes the
     facts; ``timing`` holds milliseconds (``ground_ms``, ``infer_ms``, ``total_ms``);
     ``rules`` maps each primitive to the labels of the rules that concluded it; ``error`` is set
-    (and ``perform`` empty) when the facts could not be reasoned on.
+    (and ``perform`` empty) when the facts could not be reasoned on; ``epoch`` echoes the facts'.
     """
 
     SCHEMA = "kbs.Decision"
@@ -168,19 +189,28 @@ class Decision(Message):
     explanations: dict[str, Any] | None = None
     timing: dict[str, float] = field(default_factory=dict)
     error: str | None = None
+    epoch: str = ""
 
     #: ``facts_seq`` of an error decision whose facts could not be read (no seq to echo).
     UNREAD = -1
 
     def validate(self) -> None:
         _clock(self.SCHEMA, self.t, seq=self.seq)
+        _epoch(self.SCHEMA, self.epoch)
         if self.facts_seq != self.UNREAD:
             _clock(self.SCHEMA, self.t, facts_seq=self.facts_seq)
 
 
 @dataclass
 class Status(Message):
-    """Controller status: ``phase`` (running, safe_stop, done, failed) and the final ``outcome``."""
+    """Controller status: ``phase`` (running, safe_stop, done, failed) and the final ``outcome``.
+
+    ``timing`` (seconds) says how fresh the controller's decisions are: ``decision_age_s`` (of the
+    decision in use, on the controller's clock), ``max_decision_age_s`` (the limit past which it
+    holds its safe posture), ``answer_s`` (facts sent -> their decision received, the latest),
+    ``reasoner_period_s`` (the period facts are sent at) and ``reasoner_ms`` (the reasoner's own
+    ``total_ms``); ``slow`` is 1.0 while decisions arrive slower than the period.
+    """
 
     SCHEMA = "kbs.Status"
     robot: str
@@ -191,6 +221,7 @@ class Status(Message):
     perform: list[str] = field(default_factory=list)
     facts: dict[str, float | None] = field(default_factory=dict)
     outcome: dict[str, Any] = field(default_factory=dict)
+    timing: dict[str, float] = field(default_factory=dict)
 
     PHASES = ("starting", "running", "safe_stop", "done", "failed")
 

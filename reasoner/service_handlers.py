@@ -234,7 +234,9 @@ class Handlers:
 
         def fail(msg: str, version: str = "") -> Decision:
             """This facts' decision with ``error`` set."""
-            return error_decision(robot, seq, facts.seq, facts.t, facts.theory, version, msg)
+            out = error_decision(robot, seq, facts.seq, facts.t, facts.theory, version, msg)
+            out.epoch = facts.epoch  # echoed: the controller takes only its own epoch's answers
+            return out
 
         if facts.robot != robot:
             return fail(f"bad_field: facts name robot {facts.robot!r} but came on {robot!r}'s key")
@@ -271,6 +273,7 @@ class Handlers:
                     "total_ms": round((time.perf_counter() - t0) * 1e3, 3),
                     "wait_ms": round(waited_ms, 3),
                 },
+                epoch=facts.epoch,  # echoed: the controller takes only its own epoch's answers
             )
 
         out = self._locked(entry, work, [(lits, "facts", False)])

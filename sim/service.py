@@ -101,7 +101,13 @@ def make_state(world: World, seq: int, lockstep: bool, scene: dict[str, Any]):
         scene=scene,
         measures=world.measures(),
         lockstep=lockstep,
+        epoch=EPOCH,
     )
+
+
+#: This sim run's ``State.epoch``, new at each start (OS entropy, not the seeded world's RNG): a
+#: controller follows a restarted sim and refuses states of a foreign publisher or a replay.
+EPOCH = np.random.default_rng().bytes(8).hex()
 
 
 def _state_seq_of(payload: bytes) -> int | None:
