@@ -42,6 +42,37 @@ class FrameConfig:
 
 
 @dataclass(frozen=True)
+class Safety:
+    """What the controller does while it must not follow the reasoner (``[safety]``).
+
+    ``posture``: primitives (``{source}``/``{destination}`` filled in) driven while the reasoner
+    is lost or stale, or its decision too old, until the source is within ``upright_deg`` of
+    upright; then, and with no posture, the robot holds still. Pour and drain turn the source back
+    upright at gamma so nothing more pours; scrape has none (it stops pushing).
+    ``max_decision_age_s``: realtime, the oldest decision acted on (``None``: a few reasoner
+    periods, ``controller.loop.DECISION_AGE_PERIODS``).
+    """
+
+    posture: tuple[str, ...] = ()
+    upright_deg: float = 3.0
+    max_decision_age_s: float | None = None
+
+
+def _safety(raw: dict[str, Any], name: str) -> Safety:
+    """Validate ``[safety]``."""
+    posture = raw.get("posture", [])
+    if not isinstance(posture, list) or not all(isinstance(p, str) for p in posture):
+        raise ValueError(f"task {name!r}, [safety].posture: a list of primitives")
+    age = raw.get("max_decision_age_s")
+    if age is not None and not float(age) > 0:
+        raise ValueError(f"task {name!r}, [safety].max_decision_age_s must be positive")
+    upright = float(raw.get("upright_deg", 3.0))
+    if not 0 < upright < 90:
+        raise ValueError(f"task {name!r}, [safety].upright_deg must be in (0, 90)")
+    return Safety(tuple(posture), upright, None if age is None else float(age))
+
+
+@dataclass(frozen=True)
 class TaskConfig:
     """Everything the controller needs for one task besides the robot and the scene."""
 
@@ -60,6 +91,7 @@ class TaskConfig:
     #: Thresholds of particular theories (the other keys of ``[semint.theories.<name>]``), on
     #: top of the task's: a precision theory may stop at its own ``few_left_below``.
     semint_by_theory: dict[str, SemintConfig] = field(default_factory=dict)
+    safety: Safety = field(default_factory=Safety)
 
     def always_for(self, theory: str) -> tuple[str, ...]:
         """The facts SEMINT computes every cycle when ``theory`` decides."""
@@ -152,6 +184,7 @@ def parse_task(raw: dict[str, Any], name: str = "task") -> TaskConfig:
         static=tuple(sem.get("static", ())),
         always_by_theory=by_theory,
         semint_by_theory=semint_by_theory,
+        safety=_safety(raw.get("safety", {}), name),
     )
 
 

@@ -46,6 +46,8 @@ The rules it enforces:
 from __future__ import annotations
 
 import logging
+import math
+import secrets
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -61,11 +63,11 @@ from controller.scene_geometry import (
     static_facts,
 )
 from controller.semint import Interpreter
-from controller.semint.adapter import scene_from_state
+from controller.semint.adapter import placement, scene_from_state
 from controller.semint.counts import count
 from controller.semint.scene import Scene
 from controller.servo import Servo
-from protocol import Command, Decision, Facts, State, Status
+from protocol import Command, Decision, Facts, State, Status, keys
 
 log = logging.getLogger("kbs.controller")
 
@@ -74,6 +76,21 @@ log = logging.getLogger("kbs.controller")
 STALE_PERIODS = 3.0
 #: Empty decisions in a row, the source upright, after which the theory is done (the authors': 10).
 IDLE_DECISIONS = 10
+#: Realtime: the oldest decision acted on, in reasoner periods, unless the task's
+#: ``[safety].max_decision_age_s`` says otherwise.
+DECISION_AGE_PERIODS = 5.0
+#: Wall seconds the current sim epoch must have been silent before states of another epoch are
+#: followed (a restarted sim); meanwhile they are refused (a foreign publisher, a replay).
+SIM_SILENCE_S = 2.0
+#: Refused inputs are logged at most once per this many wall seconds per key and reason.
+REFUSAL_LOG_S = 1.0
+#: Facts sent and not yet answered that are remembered (realtime: the reasoner skips some).
+SENT_FACTS = 64
+
+
+def new_epoch() -> str:
+    """A run's random tag (``Facts.epoch``): 16 hex digits."""
+    return secrets.token_hex(8)
 
 
 @dataclass
@@ -105,6 +122,12 @@ class Progress:
     decision: Decision | None = None
     #: wall time (the service's ``now``) at which ``decision`` was accepted
     decision_wall: float = 0.0
+    #: (wall time sent, sim time) of the facts ``decision`` answers
+    decision_facts: tuple[float, float] | None = None
+    #: wall seconds from sending those facts to receiving their first answer
+    answer_s: float = math.inf
+    #: wall seconds between the last two decisions on new facts
+    interval_s: float = 0.0
     perform: tuple[str, ...] = ()
     queries: list[str] = field(default_factory=list)
     facts_seq: int = 0
@@ -167,6 +190,24 @@ class ControlLoop:
         self._answered: Command | None = None
         self._unknown_logged: set[str] = set()
         self._last_error = ""
+        #: this run's epoch, sent in every Facts; a new one at each reset (a new sim run)
+        self.epoch = new_epoch()
+        #: facts seq -> (wall time sent, sim time), sent in this epoch and not yet answered
+        self._sent: dict[int, tuple[float, float]] = {}
+        #: the sim epoch followed, the wall time its last state came, its last seq and t
+        self._sim_epoch: str | None = None
+        self._sim_seen = -math.inf
+        self._sim_last: tuple[int, float] | None = None
+        self._joint_set = frozenset(model.joint_names)
+        #: refusals by (key, reason kind): how many, and when one was last logged
+        self.refused: dict[tuple[str, str], int] = {}
+        self._refusal_logged: dict[tuple[str, str], float] = {}
+        safety = self.task.safety
+        self.max_decision_age_s = (
+            safety.max_decision_age_s
+            if safety.max_decision_age_s is not None
+            else DECISION_AGE_PERIODS / opts.reason_hz
+        )
 
     # --- inputs --------------------------------------------------------------------------------
 
@@ -186,14 +227,30 @@ class ControlLoop:
         """A decoded decision arrived; True when it became the current decision."""
         if msg.robot != self.opts.robot:
             return False
+        key = keys.decision(self.opts.robot)
+        if msg.epoch != self.epoch:
+            self.refuse(key, "epoch", f"epoch {msg.epoch!r} is not this run's", now)
+            return False
+        lp = self.progress
+        current = lp.decision.facts_seq if lp.decision is not None else None
+        sent = self._sent.get(msg.facts_seq)
+        if sent is None and msg.facts_seq != current:
+            why = f"facts {msg.facts_seq} were not sent in this epoch or are answered already"
+            self.refuse(key, "facts_seq", why, now)
+            return False
         if msg.error:
             log.warning("reasoner error on facts %d: %s", msg.facts_seq, msg.error)
-        lp = self.progress
         if lp.decision is not None and msg.facts_seq < lp.decision.facts_seq:
             return False  # an older answer arriving late
         perform = tuple(sorted(msg.perform))
         if lp.decision is None or msg.facts_seq > lp.decision.facts_seq:
             lp.idle = lp.idle + 1 if not perform and lp.upright else 0
+        if sent is not None:  # the first answer to these facts: the age starts from their sending
+            if lp.decision is not None:
+                lp.interval_s = now - lp.decision_wall
+            lp.decision_facts, lp.answer_s = sent, now - sent[0]
+            for seq in [s for s in self._sent if s <= msg.facts_seq]:
+                del self._sent[seq]
         if perform != lp.perform or lp.decision is None:
             why = "; ".join(f"{p} <- {','.join(msg.rules.get(p, [])) or '?'}" for p in perform)
             log.info("decision %d (%s): %s", msg.facts_seq, msg.theory, why or "no primitive")
@@ -206,12 +263,12 @@ class ControlLoop:
 
         A sequence number going back means a new sim run: the loop starts over from this state.
         """
-        if self._answered is None:
+        if self._answered is None or state.epoch != self._answered.epoch:
             return None
         seq = self._answered.state_seq
         if int(state.seq) == seq:
             return Step(command=self._answered)
-        if int(state.seq) < seq:
+        if int(state.seq) < seq and not state.epoch:  # an old sim (no epoch): a new run
             log.info(
                 "state seq went back (%d after %d): a new sim run, starting over", state.seq, seq
             )
@@ -221,9 +278,14 @@ class ControlLoop:
     def on_state(self, state: State, now: float) -> Step:
         """A decoded state arrived: a repeat's answer, or this state's facts (it is then pending).
 
-        Raises when the state cannot be used (no roles, an unknown joint, ...): the service
-        reports it with :meth:`failed` and goes on with the next state.
+        A state that is not its sim's (:meth:`admit`) is refused: logged, nothing changes, and
+        the step is empty. Raises when the state cannot be used (no roles, an object missing,
+        ...): the service reports it with :meth:`failed` and goes on with the next state.
         """
+        why = self.admit(state, now)
+        if why:
+            self.refuse(keys.state(self.opts.robot), why.split(":")[0], why, now)
+            return Step()
         again = self.repeat(state)
         if again is not None:
             return again
@@ -247,7 +309,55 @@ class ControlLoop:
         if reasoning:
             lp.next_facts_t = t + 1.0 / self.opts.reason_hz
             self.pending.facts = self._reason(state, scene)
+            self._sent[lp.facts_seq] = (now, t)
+            while len(self._sent) > SENT_FACTS:
+                del self._sent[min(self._sent)]
         return Step(facts=self.pending.facts)
+
+    def admit(self, state: State, now: float) -> str:
+        """Why ``state`` is not one of its sim's to use ('' when it is); follows a new epoch.
+
+        Refused: joint names that are not this robot's controlled joints (any order: the first
+        state of a run fixes the mapping); another epoch than the sim's followed, unless that one
+        has been silent for ``SIM_SILENCE_S`` (then it is a restarted sim: followed, the run
+        starts over); within one epoch, ``seq`` or ``t`` going back (a repeat of the state
+        answered last is no going back). An empty epoch (an old sim) keeps the old rule: ``seq``
+        going back is a new run.
+        """
+        names = state.joint_names
+        if len(names) != len(self._joint_set) or not self._joint_set.issuperset(names):
+            shown = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+            return f"joints: {len(names)} names ({shown}), not this robot's controlled joints"
+        if self.setup is not None and list(names) != self.setup.joint_names:
+            return "joints: the joint order changed within a run"
+        epoch, seq, t = state.epoch, int(state.seq), float(state.t)
+        if self._sim_epoch is not None and epoch != self._sim_epoch:
+            silent = now - self._sim_seen
+            if silent < SIM_SILENCE_S:
+                return f"epoch: {epoch!r} is not the sim's followed ({self._sim_epoch!r})"
+            log.info(
+                "sim epoch %r after %r (silent %.1f s): a restarted sim, starting over",
+                epoch,
+                self._sim_epoch,
+                silent,
+            )
+            self.reset()
+        if epoch and self._sim_epoch == epoch and self._sim_last is not None:
+            last_seq, last_t = self._sim_last
+            if seq < last_seq or (seq == last_seq and t != last_t):
+                return f"seq: {seq} after {last_seq} within epoch {epoch!r}"
+            if t < last_t:
+                return f"t: {t:g} s after {last_t:g} s within epoch {epoch!r}"
+        self._sim_epoch, self._sim_seen, self._sim_last = epoch, now, (seq, t)
+        return ""
+
+    def refuse(self, key: str, kind: str, why: str, now: float) -> None:
+        """Count a refused input and log it, at most once per ``REFUSAL_LOG_S`` per key and kind."""
+        k = (key, kind)
+        self.refused[k] = self.refused.get(k, 0) + 1
+        if now - self._refusal_logged.get(k, -math.inf) >= REFUSAL_LOG_S:
+            self._refusal_logged[k] = now
+            log.warning("refused on %s (%d so far): %s", key, self.refused[k], why)
 
     # --- the lockstep wait ---------------------------------------------------------------------
 
@@ -301,13 +411,29 @@ class ControlLoop:
         self.pending = None
         lp = self.progress
         t = float(p.state.t)
+        self._sim_seen = now  # busy with the sim's state until now: it was not silent
         why = self.stop_reason(now)
+        said = why  # the status's reason: what changes with every state stays in the command's
+        if why.startswith("no decision for "):
+            said = f"no decision for more than {STALE_PERIODS:g} reasoner periods"
+        if not why and not self.opts.lockstep:
+            age = self.decision_age(t)
+            if age > self.max_decision_age_s:
+                assert lp.decision is not None
+                said = f"decisions older than {self.max_decision_age_s:.2f} s"
+                why = f"decision on facts {lp.decision.facts_seq} is {age:.2f} s old ({said})"
         if why:
-            self.servo.stop()
-            cmd = self._command(p.state, np.zeros(self.model.nv), stop=True, reason=why)
+            posture = self._posture(p) if lp.decision is not None else ()
+            if posture:  # the safe posture: e.g. turn the source back upright, then hold
+                hints = servo_hints(p.scene, self.semint, self.interp.memory)
+                res = self.servo.tick(p.q, posture, hints)
+                cmd = self._command(p.state, res.qdot, reason=f"safe posture: {why}")
+            else:
+                self.servo.stop()
+                cmd = self._command(p.state, np.zeros(self.model.nv), stop=True, reason=why)
             status = None
-            if p.reasoning or lp.phase != "safe_stop":
-                status = self.status(t, "safe_stop", why)
+            if p.reasoning or lp.phase != "safe_stop" or lp.reason != said:
+                status = self.status(t, "safe_stop", said)
             return Step(pause=self.dt if self.opts.lockstep else 0.0, command=cmd, status=status)
         d = lp.decision
         assert d is not None
@@ -349,6 +475,50 @@ class ControlLoop:
             return f"no decision for {age:.2f} s (> {STALE_PERIODS:g} reasoner periods)"
         return ""
 
+    def decision_age(self, t: float) -> float:
+        """How old the facts the current decision answers are, on the controller's clock (s).
+
+        The wall time from sending those facts to receiving their answer, plus the sim time
+        since those facts (``t`` is the state's now): the reasoner's clock is not ours.
+        """
+        lp = self.progress
+        if lp.decision_facts is None:
+            return math.inf
+        return lp.answer_s + max(0.0, t - lp.decision_facts[1])
+
+    def _posture(self, p: Pending) -> tuple[str, ...]:
+        """The safe posture's primitives for this state (empty: hold still).
+
+        The task's ``[safety].posture``, names filled in, while the source is tilted more than
+        ``upright_deg`` (the source's z axis from the world's vertical).
+        """
+        safety, setup = self.task.safety, self.setup
+        if not safety.posture or setup is None:
+            return ()
+        pose = p.state.objects.get(setup.source)
+        if pose is None:
+            return ()
+        z = placement(pose).rotation[2, 2]
+        if math.degrees(math.acos(max(-1.0, min(1.0, float(z))))) <= safety.upright_deg:
+            return ()
+        names = {"source": setup.source, "destination": setup.destination}
+        return tuple(prim.format(**names) for prim in safety.posture)
+
+    def timing(self, t: float) -> dict[str, float]:
+        """``Status.timing``: how fresh the decisions are (see :class:`protocol.Status`)."""
+        lp = self.progress
+        period = 1.0 / self.opts.reason_hz
+        out = {"max_decision_age_s": self.max_decision_age_s, "reasoner_period_s": period}
+        if lp.decision_facts is not None:
+            out["decision_age_s"] = round(self.decision_age(t), 4)
+            out["answer_s"] = round(lp.answer_s, 4)
+            out["interval_s"] = round(lp.interval_s, 4)
+            slow = lp.answer_s > period or lp.interval_s > 1.5 * period
+            out["slow"] = 1.0 if slow and not self.opts.lockstep else 0.0
+        if lp.decision is not None and "total_ms" in lp.decision.timing:
+            out["reasoner_ms"] = float(lp.decision.timing["total_ms"])
+        return out
+
     def status(
         self, t: float, phase: str, reason: str = "", outcome: dict[str, Any] | None = None
     ) -> Status:
@@ -366,6 +536,7 @@ class ControlLoop:
             perform=list(lp.perform),
             facts=dict(lp.last_literals),
             outcome=outcome or {},
+            timing=self.timing(t),
         )
 
     def failed(self, state: State, exc: Exception) -> Step:
@@ -390,6 +561,9 @@ class ControlLoop:
         self.progress = Progress()
         self.pending = None
         self._answered = None
+        self.epoch = new_epoch()  # answers to the old run's facts are refused from now on
+        self._sent.clear()
+        self._sim_last = None
 
     # --- one state, inside ---------------------------------------------------------------------
 
@@ -438,6 +612,7 @@ class ControlLoop:
             facts=res.literals,
             queries=list(lp.queries),
             goal=goal,
+            epoch=self.epoch,
         )
 
     def _command(
@@ -455,6 +630,7 @@ class ControlLoop:
             stop=stop,
             done=done,
             reason=reason,
+            epoch=state.epoch,
         )
         self._answered = cmd
         return cmd

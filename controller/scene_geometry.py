@@ -14,7 +14,7 @@ Pure functions of the state, the robot model and the task; no bus, no state betw
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -46,6 +46,8 @@ class Setup:
     objects: dict[str, pin.SE3]
     #: object -> tool frame that really holds it, from the sim (None: not said)
     held: dict[str, str] | None
+    #: the state's joint names, in its order (the run's later states must keep it)
+    joint_names: list[str] = field(default_factory=list)
 
     def joint_positions(self, state: Any) -> np.ndarray:
         """The state's joint positions in the model's command order."""
@@ -70,7 +72,8 @@ def read_setup(state: Any, model: RobotModel, substance: str) -> Setup:
     counts = state.scene.get("counts", {})
     given = counts.get(substance) if isinstance(counts, dict) else None
     total = int(given) if isinstance(given, int) else (len(pts) if pts is not None else 0)
-    return Setup(source, destination, substance, total, joint_index, objects, held)
+    names = list(state.joint_names)
+    return Setup(source, destination, substance, total, joint_index, objects, held, names)
 
 
 def static_facts(task: TaskConfig, setup: Setup) -> list[str]:

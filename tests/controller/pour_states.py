@@ -43,8 +43,10 @@ def make_state(model, q, seq, t, cup_pose, bowl_pos, in_bowl=0, lockstep=False):
     )
 
 
-def decision(facts_seq, perform, query=(), rules=None, robot=ROBOT, error=None):
-    """The reasoner's decision on facts ``facts_seq``."""
+def decision(
+    facts_seq, perform, query=(), rules=None, robot=ROBOT, error=None, epoch="", timing=None
+):
+    """The reasoner's decision on facts ``facts_seq`` of the controller's run ``epoch``."""
     return Decision(
         robot=robot,
         seq=facts_seq,
@@ -56,4 +58,6 @@ def decision(facts_seq, perform, query=(), rules=None, robot=ROBOT, error=None):
         query=list(query),
         rules=rules or {},
         error=error,
+        epoch=epoch,
+        timing=timing or {},
     )

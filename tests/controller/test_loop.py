@@ -8,6 +8,7 @@ here waits. No bus and no process: ``test_service.py`` checks the Zenoh side on 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import subprocess
 import sys
@@ -17,8 +18,16 @@ import pinocchio as pin
 import pytest
 from pour_states import ROBOT, decision, make_state
 
-from controller.config import load_task
-from controller.loop import IDLE_DECISIONS, STALE_PERIODS, ControlLoop, Options, Step
+from controller.config import Safety, load_task
+from controller.loop import (
+    DECISION_AGE_PERIODS,
+    IDLE_DECISIONS,
+    SIM_SILENCE_S,
+    STALE_PERIODS,
+    ControlLoop,
+    Options,
+    Step,
+)
 from protocol import Command
 
 TOKEN = "kbs/alive/reasoner/r1"
@@ -28,7 +37,7 @@ DT = 0.02  # 50 Hz: a reasoning tick (10 Hz) every 5 states
 class Rig:
     """A loop with a reasoner alive, and the states of its scene (cup in the right hand)."""
 
-    def __init__(self, model, q, lockstep=False, upright=False, in_bowl=0, **opts):
+    def __init__(self, model, q, lockstep=False, upright=False, in_bowl=0, posture=False, **opts):
         model.update(q)
         hand = model.placement(model.tool_frames["right"])
         if upright:
@@ -38,10 +47,16 @@ class Rig:
         self.bowl = self.cup.translation + np.array([0.05, 0.3, -0.3])
         self.model, self.q, self.lockstep, self.in_bowl = model, q, lockstep, in_bowl
         task = load_task("pour")
+        if not posture:  # the safe stop alone: zero velocity (the posture's tests turn it on)
+            task = dataclasses.replace(task, safety=Safety())
         self.loop = ControlLoop(
             model, Options(robot=ROBOT, task=task, theory="pour", lockstep=lockstep, **opts)
         )
         self.loop.on_reasoner(TOKEN, True)
+
+    def decision(self, *args, **kw):
+        """A decision echoing this loop's epoch (as the reasoner does)."""
+        return decision(*args, epoch=self.loop.epoch, **kw)
 
     def state(self, seq, in_bowl=None):
         """State ``seq`` at sim time ``seq * DT``."""
@@ -93,7 +108,7 @@ def test_facts_on_reasoning_ticks_and_a_safe_stop_before_the_first_decision(rig)
 
 def test_the_decisions_queries_drive_the_next_facts(rig):
     rig.answer(0)
-    rig.loop.on_decision(decision(1, ["moveUp(cup)"], ["movesUpIn(particles,bowl)"]), 0.0)
+    rig.loop.on_decision(rig.decision(1, ["moveUp(cup)"], ["movesUpIn(particles,bowl)"]), 0.0)
     facts = [rig.answer(k)[0].facts for k in range(1, 6)]
     assert facts[:4] == [None] * 4
     assert facts[4].queries == ["movesUpIn(particles,bowl)"]
@@ -103,28 +118,37 @@ def test_the_decisions_queries_drive_the_next_facts(rig):
 # --- decisions ---------------------------------------------------------------------------------
 
 
+def send_facts(rig, n):
+    """Answer states until facts 1..n are sent (a reasoning tick every 5 states)."""
+    for k in range(5 * n - 4):
+        rig.answer(k)
+    assert rig.loop.progress.facts_seq == n
+
+
 def test_which_decisions_are_accepted_and_which_dropped(rig, caplog):
     loop = rig.loop
-    assert not loop.on_decision(decision(1, ["moveUp(cup)"], robot="tiago"), 0.0)
+    send_facts(rig, 3)
+    assert not loop.on_decision(rig.decision(1, ["moveUp(cup)"], robot="tiago"), 0.0)
     assert loop.progress.decision is None  # another robot's
-    assert loop.on_decision(decision(2, ["moveUp(cup)"], ["upright(cup)"]), 1.0)
-    assert not loop.on_decision(decision(1, ["moveLeft(cup)"]), 2.0)  # older facts: late
+    assert loop.on_decision(rig.decision(2, ["moveUp(cup)"], ["upright(cup)"]), 1.0)
+    assert not loop.on_decision(rig.decision(1, ["moveLeft(cup)"]), 2.0)  # older facts: late
     lp = loop.progress
     assert (lp.decision.facts_seq, lp.perform, lp.decision_wall) == (2, ("moveUp(cup)",), 1.0)
     assert lp.queries == ["upright(cup)"]
-    assert loop.on_decision(decision(2, ["moveUp(cup)"]), 3.0)  # the same facts answered again
+    assert loop.on_decision(rig.decision(2, ["moveUp(cup)"]), 3.0)  # the same facts answered again
     assert lp.decision_wall == 3.0 and lp.queries == []
     with caplog.at_level(logging.WARNING, logger="kbs.controller"):
-        assert loop.on_decision(decision(3, [], error="unknown_theory: no pour"), 4.0)
+        assert loop.on_decision(rig.decision(3, [], error="unknown_theory: no pour"), 4.0)
     assert "reasoner error on facts 3: unknown_theory" in caplog.text
     assert lp.decision.facts_seq == 3 and lp.perform == ()  # used: it has no primitive
 
 
 def test_decision_changes_are_logged_with_their_rules(rig, caplog):
     rules = {"increaseTilting(cup)": ["18b"]}
+    send_facts(rig, 2)
     with caplog.at_level(logging.INFO, logger="kbs.controller"):
-        rig.loop.on_decision(decision(1, ["increaseTilting(cup)"], rules=rules), 0.0)
-        rig.loop.on_decision(decision(2, ["increaseTilting(cup)"]), 0.0)  # no change: no line
+        rig.loop.on_decision(rig.decision(1, ["increaseTilting(cup)"], rules=rules), 0.0)
+        rig.loop.on_decision(rig.decision(2, ["increaseTilting(cup)"]), 0.0)  # no change: no line
     assert caplog.text.count("decision ") == 1
     assert "increaseTilting(cup) <- 18b" in caplog.text
 
@@ -135,13 +159,13 @@ def test_decision_changes_are_logged_with_their_rules(rig, caplog):
 def test_realtime_safe_stop_when_decisions_go_stale_and_resume(rig):
     period = STALE_PERIODS / 10.0  # three reasoner periods at 10 Hz: 0.3 s
     rig.answer(0, now=0.0)
-    rig.loop.on_decision(decision(1, ["moveUp(cup)"]), 0.0)
+    rig.loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.0)
     assert moving(rig.answer(1, now=period - 0.01)[1])
     _, late = rig.answer(2, now=period + 0.01)
     assert stopped(late, "no decision for 0.31 s (> 3 reasoner periods)")
     assert late.pause == 0.0  # realtime: nobody waits for us
     assert late.status.phase == "safe_stop"
-    rig.loop.on_decision(decision(1, ["moveUp(cup)"]), 0.35)
+    rig.loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.35)
     _, back = rig.answer(3, now=0.36)
     assert moving(back) and back.status.phase == "running"
 
@@ -149,7 +173,7 @@ def test_realtime_safe_stop_when_decisions_go_stale_and_resume(rig):
 def test_safe_stop_while_no_reasoner_token_is_seen_and_resume(rig):
     loop = rig.loop
     rig.answer(0)
-    loop.on_decision(decision(1, ["moveUp(cup)"]), 0.0)
+    loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.0)
     loop.on_reasoner("kbs/alive/reasoner/r2", True)
     loop.on_reasoner(TOKEN, False)  # one of two reasoners went: still alive
     assert moving(rig.answer(1)[1])
@@ -180,7 +204,7 @@ def test_lockstep_waits_for_the_decision_on_its_facts(lockstep):
     assert loop.due_facts(10.29) is None
     assert loop.due_facts(10.3) is first.facts  # the same facts again, three periods later
     assert loop.due_facts(10.5) is None and loop.wait_s(10.5999) == pytest.approx(1e-3)
-    loop.on_decision(decision(1, ["moveUp(cup)"]), 10.4)
+    loop.on_decision(lockstep.decision(1, ["moveUp(cup)"]), 10.4)
     assert not loop.waiting(10.4)
     cmd = loop.command(10.4)
     assert moving(cmd) and cmd.command.state_seq == 0 and cmd.pause == 0.0
@@ -197,7 +221,7 @@ def test_lockstep_safe_stop_when_the_decision_on_its_facts_never_comes(lockstep)
     none_yet = loop.command(5.0)
     assert stopped(none_yet, "no decision yet")
     assert none_yet.pause == DT  # the sim waits for us: sim time keeps close to wall time
-    loop.on_decision(decision(1, ["moveUp(cup)"]), 6.0)
+    loop.on_decision(lockstep.decision(1, ["moveUp(cup)"]), 6.0)
     for k in range(1, 5):
         loop.on_state(lockstep.state(k), 6.0)
         assert moving(loop.command(6.0))
@@ -221,15 +245,15 @@ def test_lockstep_wait_ends_at_once_when_the_reasoner_goes(lockstep):
 
 def test_done_when_the_goal_is_reached_and_the_latest_decision_has_no_primitive(rig):
     rig.answer(0)
-    rig.loop.on_decision(decision(1, ["moveUp(cup)"]), 0.0)
+    rig.loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.0)
     for k in range(1, 5):
         rig.answer(k)
     first, _ = rig.answer(5, in_bowl=40)  # facts 2: the goal is reached
     assert "goalReached(bowl)" in first.facts.facts
-    rig.loop.on_decision(decision(1, []), 0.0)  # no primitive, but on the older facts 1
+    rig.loop.on_decision(rig.decision(1, []), 0.0)  # no primitive, but on the older facts 1
     _, not_yet = rig.answer(6, in_bowl=40)
     assert not not_yet.done and not not_yet.command.done
-    rig.loop.on_decision(decision(2, []), 0.0)
+    rig.loop.on_decision(rig.decision(2, []), 0.0)
     _, done = rig.answer(7, in_bowl=40)
     assert done.done and done.command.done and not np.any(done.command.qd)
     assert done.command.reason == "goal reached"
@@ -250,7 +274,7 @@ def run_empty(rig, periods, primitive_at=None):
         if first.facts is not None:
             n += 1
             perform = ["moveUp(cup)"] if n == primitive_at else []
-            rig.loop.on_decision(decision(first.facts.seq, perform), 0.0)
+            rig.loop.on_decision(rig.decision(first.facts.seq, perform), 0.0)
     return None
 
 
@@ -276,7 +300,7 @@ def test_a_primitive_restarts_the_count_and_a_tilted_source_is_never_done(pr2, h
 
 def test_the_command_moves_the_robot_as_the_decision_says(rig, pr2, caplog):
     rig.answer(0)
-    rig.loop.on_decision(decision(1, ["juggle(cup)", "moveUp(cup)"]), 0.0)
+    rig.loop.on_decision(rig.decision(1, ["juggle(cup)", "moveUp(cup)"]), 0.0)
     with caplog.at_level(logging.WARNING, logger="kbs.controller"):
         cmds = [rig.answer(k)[1] for k in range(1, 4)]
     assert caplog.text.count("unknown primitive juggle(cup)") == 1  # logged once, ignored
@@ -296,7 +320,7 @@ def test_the_command_moves_the_robot_as_the_decision_says(rig, pr2, caplog):
 
 def test_a_repeated_state_gets_the_same_command_and_a_new_run_starts_over(rig):
     rig.answer(0)
-    rig.loop.on_decision(decision(1, ["moveUp(cup)"]), 0.0)
+    rig.loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.0)
     _, answered = rig.answer(1)
     again = rig.loop.on_state(rig.state(1), 0.0)
     assert again.command is answered.command and again.facts is None and again.status is None
@@ -320,3 +344,183 @@ def test_a_state_it_cannot_use_fails_once_per_distinct_error(rig):
 def test_the_loop_needs_no_zenoh():
     code = "import sys, controller.loop; sys.exit('zenoh' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
+
+
+# --- issue 19: states of its sim only, decisions on its own facts only ---------------------------
+
+
+def test_a_state_whose_joints_are_not_the_robots_is_refused_and_nothing_changes(rig, caplog):
+    """O1: one msgpack-valid state with one joint name and a large seq raised IndexError and
+    ended the run (the next real state then looked like a new sim run)."""
+    loop = rig.loop
+    rig.answer(0)
+    loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.0)
+    rig.answer(1)
+    bad = rig.state(1_000_000)
+    bad.joint_names, bad.q, bad.qd = ["base_x"], np.zeros(1), np.zeros(1)
+    with caplog.at_level(logging.WARNING, logger="kbs.controller"):
+        for now in (0.1, 0.2, 1.3):
+            assert loop.on_state(bad, now) == Step() and loop.pending is None
+    # refused, logged with the key and the reason, at most once a second
+    assert caplog.text.count("refused on kbs/pr2/sim/state") == 2
+    assert "1 names (base_x), not this robot's controlled joints" in caplog.text
+    assert loop.refused[("kbs/pr2/sim/state", "joints")] == 3
+    moved = rig.state(1_000_001)  # the robot's joints in another order: refused as well
+    moved.joint_names = moved.joint_names[::-1]
+    assert loop.on_state(moved, 1.4) == Step()
+    _, cmd = rig.answer(2)  # no state change: the run goes on where it was
+    assert moving(cmd) and cmd.command.state_seq == 2
+    assert loop.progress.decision.facts_seq == 1 and loop.progress.facts_seq == 1
+
+
+def test_another_robots_joint_order_is_mapped_at_the_start(pr2, hold_q):
+    rig = Rig(pr2, hold_q(pr2))
+    first = rig.state(0)
+    order = list(range(len(first.joint_names)))[::-1]
+    first.joint_names = [first.joint_names[i] for i in order]
+    first.q, first.qd = first.q[order], first.qd[order]
+    assert rig.loop.on_state(first, 0.0).facts is not None  # admitted: the mapping is fixed
+    assert np.allclose(rig.loop.pending.q, rig.q)
+
+
+def epoch_state(rig, seq, epoch, t=None):
+    s = rig.state(seq)
+    s.epoch = epoch
+    if t is not None:
+        s.t = t
+    return s
+
+
+def test_seq_and_t_move_forward_within_a_sim_epoch_and_a_restarted_sim_is_followed(rig, caplog):
+    """O1/O2: a replayed or foreign state neither restarts nor freezes the run; a new sim epoch
+    after the old one fell silent is a restarted sim, followed from its first state."""
+    loop = rig.loop
+    for k in range(6):
+        loop.on_state(epoch_state(rig, k, "simA"), 0.01 * k)
+        if k == 0:
+            loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.0)
+        assert moving(loop.command(0.01 * k))
+    ours = loop.epoch
+    with caplog.at_level(logging.WARNING, logger="kbs.controller"):
+        assert loop.on_state(epoch_state(rig, 3, "simA"), 0.06) == Step()  # seq went back
+        assert loop.on_state(epoch_state(rig, 6, "simA", t=0.01), 0.06) == Step()  # t went back
+        assert loop.on_state(epoch_state(rig, 0, "simB"), 0.07) == Step()  # a foreign sim
+    assert "seq: 3 after 5 within epoch 'simA'" in caplog.text
+    assert "t: 0.01 s after 0.1 s" in caplog.text
+    assert "'simB' is not the sim's followed ('simA')" in caplog.text
+    assert loop.epoch == ours and loop.progress.facts_seq == 2  # nothing changed
+    again = loop.on_state(epoch_state(rig, 5, "simA"), 0.08)  # a repeat is answered again
+    assert again.command is not None and again.command.state_seq == 5
+    assert again.command.epoch == "simA"  # the command names the sim run it answers
+    loop.on_state(epoch_state(rig, 6, "simA"), 0.08)
+    assert moving(loop.command(0.08))
+    # simA falls silent (the sim was restarted): simB is followed, the run starts over
+    first = loop.on_state(epoch_state(rig, 0, "simB"), 0.08 + SIM_SILENCE_S)
+    assert first.facts is not None and first.facts.seq == 1
+    assert loop.epoch != ours and first.facts.epoch == loop.epoch  # a new run, a new epoch
+    assert stopped(loop.command(3.0), "no decision yet")
+
+
+def test_decisions_count_only_on_facts_sent_in_this_epoch(rig, caplog):
+    """O2: forged facts with seq 1000001 were answered by the reasoner, and the controller then
+    dropped every real decision as older: the robot stood still."""
+    loop = rig.loop
+    rig.answer(0)
+    with caplog.at_level(logging.WARNING, logger="kbs.controller"):
+        assert not loop.on_decision(rig.decision(1_000_001, ["moveLeft(cup)"]), 0.0)
+        assert not loop.on_decision(decision(1, ["moveLeft(cup)"], epoch="foreign"), 0.0)
+        assert not loop.on_decision(decision(1, ["moveLeft(cup)"]), 0.0)  # an old reasoner's
+    assert "facts 1000001 were not sent in this epoch" in caplog.text
+    assert "epoch 'foreign' is not this run's" in caplog.text
+    assert loop.progress.decision is None
+    assert loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.05)
+    for k in range(1, 6):
+        rig.answer(k, now=0.1)
+    assert loop.on_decision(rig.decision(2, ["moveDown(cup)"]), 0.15)  # each real one counts
+    assert loop.progress.perform == ("moveDown(cup)",)
+    old = loop.epoch
+    rig.answer(0, now=0.2)  # a new sim run (an old sim: seq back to 0): a new epoch
+    assert loop.epoch != old
+    assert not loop.on_decision(decision(1, ["moveUp(cup)"], epoch=old), 0.2)  # a replay
+
+
+# --- issue 19: the safe posture, and decisions too old -------------------------------------------
+
+
+def tilt_deg(model, q, loop):
+    """The held cup's tilt from upright (degrees) at joint positions ``q``."""
+    model.update(q)
+    task = loop.servo.tasks["source"][0]
+    z = task.placement(model).rotation[2, 2]
+    return float(np.degrees(np.arccos(np.clip(z, -1, 1))))
+
+
+def test_the_safe_posture_turns_the_source_upright_when_the_reasoner_is_lost(pr2, hold_q):
+    """O4: on reasoner loss the robot stopped with the cup tilted, and it kept pouring."""
+    rig = Rig(pr2, hold_q(pr2), posture=True)
+    loop = rig.loop
+    assert loop.task.safety.posture == ("decreaseTilting({source})",)
+    rig.answer(0)
+    loop.on_decision(rig.decision(1, ["increaseTilting(cup)"]), 0.0)
+    rig.answer(1)
+    loop.on_reasoner(TOKEN, False)
+    before = tilt_deg(pr2, rig.q, loop)
+    for k in range(2, 40):  # the QP ramps up at its acceleration limit
+        _, step = rig.answer(k)
+    c = step.command
+    assert not c.stop and "safe posture: reasoner liveliness token gone" in c.reason
+    assert step.status is None or step.status.phase == "safe_stop"
+    assert loop.progress.phase == "safe_stop"
+    after = tilt_deg(pr2, rig.q + c.qd * DT, loop)
+    assert after < before - 0.1  # back towards upright
+    upright = Rig(pr2, hold_q(pr2), upright=True, posture=True)
+    upright.answer(0)
+    upright.loop.on_decision(upright.decision(1, ["moveUp(cup)"]), 0.0)
+    upright.loop.on_reasoner(TOKEN, False)
+    assert stopped(upright.answer(1)[1], "liveliness")  # upright: hold still
+
+
+def test_the_safe_posture_is_each_tasks_own():
+    from controller.config import load_task as load
+
+    assert load("pour").safety.posture == ("decreaseTilting({source})",)
+    assert load("drain").safety.posture == ("decreaseTilting({source})",)
+    assert load("scrape").safety.posture == ()  # stop pushing: hold still
+    from controller.config import parse_task
+
+    raw = {"frames": [{"name": "f", "arms": ["right"], "primitives": {"moveUp": "z+"}}]}
+    assert (
+        parse_task({**raw, "safety": {"max_decision_age_s": 0.8}}).safety.max_decision_age_s == 0.8
+    )
+    with pytest.raises(ValueError, match="max_decision_age_s"):
+        parse_task({**raw, "safety": {"max_decision_age_s": 0}})
+
+
+def test_realtime_acts_only_on_decisions_within_their_age(rig):
+    """O8: a reasoner slower than its period: the robot acted on stale decisions and spilled."""
+    loop = rig.loop
+    limit = DECISION_AGE_PERIODS / 10.0
+    assert loop.max_decision_age_s == pytest.approx(limit)
+    rig.answer(0, now=100.0)  # facts 1 sent at wall 100.0, sim time 0
+    loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 100.0 + limit + 0.01)  # a slow answer
+    _, old = rig.answer(1, now=100.0 + limit + 0.01)
+    assert stopped(old, f"decision on facts 1 is {limit + 0.01 + DT:.2f} s old")
+    assert old.status.phase == "safe_stop"
+    assert old.status.reason == f"decisions older than {limit:.2f} s"
+    timing = old.status.timing
+    assert timing["answer_s"] == pytest.approx(limit + 0.01) and timing["slow"] == 1.0
+    assert timing["max_decision_age_s"] == pytest.approx(limit)
+    for k in range(2, 6):
+        rig.answer(k, now=100.6)
+    loop.on_decision(rig.decision(2, ["moveUp(cup)"], timing={"total_ms": 40.0}), 100.65)
+    _, fresh = rig.answer(6, now=100.65)  # facts 2 (sent at 100.6) answered in 0.05 s
+    assert moving(fresh) and fresh.status.phase == "running"
+    assert fresh.status.timing["answer_s"] == pytest.approx(0.05)
+    assert fresh.status.timing["reasoner_ms"] == 40.0
+    # the age grows with sim time since those facts: acted on while within the limit, no longer
+    ticks = int(limit / DT)
+    _, last = rig.answer(5 + ticks - 3, now=100.66)
+    assert moving(last)
+    for k in range(5 + ticks - 1, 5 + ticks + 2):
+        _, late = rig.answer(k, now=100.67)
+    assert stopped(late, "s old")

@@ -8,6 +8,7 @@ to a bowl. ``test_loop.py`` drives the same rules on ``controller.loop`` without
 from __future__ import annotations
 
 import collections
+import dataclasses
 import logging
 import time
 
@@ -18,9 +19,14 @@ import pytest
 protocol = pytest.importorskip("protocol.messages")
 from pour_states import ROBOT, decision, make_state  # noqa: E402
 
-from controller.config import load_task  # noqa: E402
+from controller.config import Safety, load_task  # noqa: E402
 from controller.service import ControllerService, Options  # noqa: E402
 from protocol import Command, Facts, Status, decode, keys  # noqa: E402
+
+
+def pour_task():
+    """The pour task with the safe stop alone (zero velocity; ``test_loop`` tests the posture)."""
+    return dataclasses.replace(load_task("pour"), safety=Safety())
 
 
 class _Entity:
@@ -113,7 +119,7 @@ def rig(pr2, hold_q):
     cup = pr2.placement(pr2.tool_frames["right"]) * pin.SE3(np.eye(3), np.array([0.0, 0, -0.08]))
     bowl = cup.translation + np.array([0.05, 0.3, -0.3])
     bus = FakeBus()
-    opts = Options(robot=ROBOT, task=load_task("pour"), theory="pour", lockstep=False)
+    opts = Options(robot=ROBOT, task=pour_task(), theory="pour", lockstep=False)
     service = ControllerService(bus, pr2, opts)
     reasoner_token(service, True)
 
@@ -124,7 +130,7 @@ def rig(pr2, hold_q):
 
 
 def decide(service, facts_seq, perform, query=(), rules=None):
-    msg = decision(facts_seq, perform, query, rules)
+    msg = decision(facts_seq, perform, query, rules, epoch=service.loop.epoch)
     deliver(service, keys.decision(ROBOT), msg.encode())
 
 
@@ -220,7 +226,7 @@ def test_lockstep_waits_for_the_decision_of_its_facts(pr2, hold_q):
     pr2.update(q)
     cup = pr2.placement(pr2.tool_frames["right"])
     bus = FakeBus()
-    opts = Options(robot=ROBOT, task=load_task("pour"), theory="pour", lockstep=True)
+    opts = Options(robot=ROBOT, task=pour_task(), theory="pour", lockstep=True)
     service = ControllerService(bus, pr2, opts)
     reasoner_token(service, True)
     decide(service, 1, ["moveUp(cup)"])  # already queued: the wait ends with it
@@ -248,7 +254,7 @@ def test_lockstep_safe_stop_when_the_decision_on_its_facts_never_comes(pr2, hold
     cup = pr2.placement(pr2.tool_frames["right"])
     bus = FakeBus()
     opts = Options(
-        robot=ROBOT, task=load_task("pour"), theory="pour", lockstep=True, decision_timeout=0.5
+        robot=ROBOT, task=pour_task(), theory="pour", lockstep=True, decision_timeout=0.5
     )
     service = ControllerService(bus, pr2, opts)
     reasoner_token(service, True)
@@ -301,7 +307,7 @@ def upright_rig(pr2, hold_q):
     cup = pin.SE3(np.eye(3), hand.translation)
     bowl = cup.translation + np.array([0.05, 0.3, -0.3])
     bus = FakeBus()
-    opts = Options(robot=ROBOT, task=load_task("pour"), theory="pour", lockstep=False)
+    opts = Options(robot=ROBOT, task=pour_task(), theory="pour", lockstep=False)
     service = ControllerService(bus, pr2, opts)
     reasoner_token(service, True)
     return service, bus, lambda seq, t: make_state(pr2, q, seq, t, cup, bowl, in_bowl=20)
@@ -355,7 +361,7 @@ def test_the_service_reads_the_bus_through_zenoh_channels(pr2):
     fifo, ring = zenoh.handlers.FifoChannel, zenoh.handlers.RingChannel
     for lockstep, states in ((True, fifo), (False, ring)):
         bus = FakeBus()
-        opts = Options(robot=ROBOT, task=load_task("pour"), theory="pour", lockstep=lockstep)
+        opts = Options(robot=ROBOT, task=pour_task(), theory="pour", lockstep=lockstep)
         ControllerService(bus, pr2, opts)
         assert isinstance(bus.subs[keys.state(ROBOT)].asked, states)
         assert isinstance(bus.subs[keys.decision(ROBOT)].asked, fifo)

@@ -46,6 +46,7 @@ def main() -> int:
                 perform=perform,
                 query=[],
                 rules={p: ["fake"] for p in perform},
+                epoch=facts.epoch,
             )
             pub.put(msg.encode(), encoding=encoding(msg.SCHEMA))
     return 0
