@@ -56,6 +56,10 @@ class Safety:
     posture: tuple[str, ...] = ()
     upright_deg: float = 3.0
     max_decision_age_s: float | None = None
+    #: on a decision too old while the reasoner still answers: ``posture`` (the same as a lost
+    #: reasoner) or ``hold`` (stand still until a fresh decision: a slow reasoner then slows the
+    #: task down instead of undoing each step it allows)
+    old_decision: str = "posture"
 
 
 def _safety(raw: dict[str, Any], name: str) -> Safety:
@@ -69,7 +73,10 @@ def _safety(raw: dict[str, Any], name: str) -> Safety:
     upright = float(raw.get("upright_deg", 3.0))
     if not 0 < upright < 90:
         raise ValueError(f"task {name!r}, [safety].upright_deg must be in (0, 90)")
-    return Safety(tuple(posture), upright, None if age is None else float(age))
+    old = str(raw.get("old_decision", "posture"))
+    if old not in ("posture", "hold"):
+        raise ValueError(f"task {name!r}, [safety].old_decision must be posture or hold")
+    return Safety(tuple(posture), upright, None if age is None else float(age), old)
 
 
 @dataclass(frozen=True)

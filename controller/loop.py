@@ -416,14 +416,17 @@ class ControlLoop:
         said = why  # the status's reason: what changes with every state stays in the command's
         if why.startswith("no decision for "):
             said = f"no decision for more than {STALE_PERIODS:g} reasoner periods"
+        old = False
         if not why and not self.opts.lockstep:
             age = self.decision_age(t)
             if age > self.max_decision_age_s:
                 assert lp.decision is not None
+                old = True
                 said = f"decisions older than {self.max_decision_age_s:.2f} s"
                 why = f"decision on facts {lp.decision.facts_seq} is {age:.2f} s old ({said})"
         if why:
-            posture = self._posture(p) if lp.decision is not None else ()
+            hold = lp.decision is None or (old and self.task.safety.old_decision == "hold")
+            posture = () if hold else self._posture(p)
             if posture:  # the safe posture: e.g. turn the source back upright, then hold
                 hints = servo_hints(p.scene, self.semint, self.interp.memory)
                 res = self.servo.tick(p.q, posture, hints)

@@ -524,3 +524,20 @@ def test_realtime_acts_only_on_decisions_within_their_age(rig):
     for k in range(5 + ticks - 1, 5 + ticks + 2):
         _, late = rig.answer(k, now=100.67)
     assert stopped(late, "s old")
+
+
+def test_a_decision_too_old_holds_the_posture_or_stands_still_as_configured(pr2, hold_q):
+    for old, expect_posture in (("posture", True), ("hold", False)):
+        rig = Rig(pr2, hold_q(pr2), posture=True)
+        task = rig.loop.task
+        rig.loop.task = dataclasses.replace(
+            task, safety=dataclasses.replace(task.safety, old_decision=old)
+        )
+        rig.answer(0, now=0.0)
+        rig.loop.on_decision(rig.decision(1, ["increaseTilting(cup)"]), 0.6)  # 0.6 s > 0.5 s
+        _, step = rig.answer(1, now=0.6)
+        if expect_posture:
+            assert not step.command.stop and step.command.reason.startswith("safe posture: ")
+        else:
+            assert stopped(step, "s old")
+        assert step.status.reason == "decisions older than 0.50 s"
