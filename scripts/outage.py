@@ -3,7 +3,8 @@
 A realtime ``kbs up`` run (the launcher's code, in this interpreter's environment: run it with
 another checkout's Python to measure that checkout). Once ``--kill-at`` particles are in the
 destination, the reasoner process gets SIGKILL; the sim's ground-truth measures are read at the
-kill and ``--window`` wall seconds later; the run is then interrupted. Prints one JSON line:
+kill and ``--window`` seconds of sim time later (a loaded machine's sim runs slower than the
+wall clock); the run is then interrupted. Prints one JSON line:
 
     .venv/bin/python scripts/outage.py --seed 4 --goal 40 --kill-at 5
 """
@@ -30,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=4)
     ap.add_argument("--goal", type=float, default=40)
     ap.add_argument("--kill-at", type=float, default=5, help="particles in the destination")
-    ap.add_argument("--window", type=float, default=5.0, help="wall seconds measured after")
+    ap.add_argument("--window", type=float, default=5.0, help="sim seconds measured after")
     ap.add_argument("--max-wall-s", type=float, default=300)
     args = ap.parse_args(argv)
 
@@ -64,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
             if killed_at is None and st.measures.get("in_destination", 0) >= args.kill_at:
                 launcher.procs["reasoner"].send_signal(signal.SIGKILL)
                 killed_at, before = time.monotonic(), dict(latest)
-            if killed_at is not None and time.monotonic() - killed_at >= args.window:
-                after = dict(latest)
+            if killed_at is not None and st.t - before["t"] >= args.window:
+                after = dict(latest, wall_s=round(time.monotonic() - killed_at, 2))
                 break
         sub.undeclare()
     launcher.interrupt()
@@ -78,7 +79,9 @@ def main(argv: list[str] | None = None) -> int:
         "goal": args.goal,
         "window_s": args.window,
         "at_kill": {k: before.get(k) for k in ("t", "in_destination", "spilled", "in_source")},
-        "after": {k: after.get(k) for k in ("t", "in_destination", "spilled", "in_source")},
+        "after": {
+            k: after.get(k) for k in ("t", "wall_s", "in_destination", "spilled", "in_source")
+        },
         "poured_during": after["in_destination"] - before["in_destination"],
         "spilled_during": after["spilled"] - before["spilled"],
     }
