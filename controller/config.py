@@ -56,9 +56,9 @@ class Safety:
     posture: tuple[str, ...] = ()
     upright_deg: float = 3.0
     max_decision_age_s: float | None = None
-    #: on a decision too old while the reasoner still answers: ``posture`` (the same as a lost
-    #: reasoner) or ``hold`` (stand still until a fresh decision: a slow reasoner then slows the
-    #: task down instead of undoing each step it allows)
+    #: realtime, on a decision too old or none for 3 periods while the reasoner's token is
+    #: there: ``posture`` (as for a lost reasoner) or ``hold`` (stand still until a fresh
+    #: decision: a slow reasoner then slows the task down instead of undoing each step it allows)
     old_decision: str = "posture"
 
 

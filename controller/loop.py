@@ -416,7 +416,7 @@ class ControlLoop:
         said = why  # the status's reason: what changes with every state stays in the command's
         if why.startswith("no decision for "):
             said = f"no decision for more than {STALE_PERIODS:g} reasoner periods"
-        old = False
+        old = why.startswith("no decision for ")  # realtime: alive, but slower than 3 periods
         if not why and not self.opts.lockstep:
             age = self.decision_age(t)
             if age > self.max_decision_age_s:

@@ -541,3 +541,12 @@ def test_a_decision_too_old_holds_the_posture_or_stands_still_as_configured(pr2,
         else:
             assert stopped(step, "s old")
         assert step.status.reason == "decisions older than 0.50 s"
+        rig.loop.on_decision(rig.decision(1, ["increaseTilting(cup)"]), 0.6)  # again: now young
+        _, stale = rig.answer(2, now=1.0)  # no decision for 0.4 s: alive but slow
+        if expect_posture:
+            assert stale.command.reason.startswith("safe posture: no decision for 0.40 s")
+        else:
+            assert stopped(stale, "no decision for 0.40 s")
+        rig.loop.on_reasoner(TOKEN, False)  # lost: the posture whatever the setting
+        _, lost = rig.answer(3, now=1.0)
+        assert not lost.command.stop and "safe posture: reasoner liveliness" in lost.command.reason
