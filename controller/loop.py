@@ -86,6 +86,10 @@ SIM_SILENCE_S = 2.0
 REFUSAL_LOG_S = 1.0
 #: Facts sent and not yet answered that are remembered (realtime: the reasoner skips some).
 SENT_FACTS = 64
+#: The safe posture also ends once the source's tilt has grown this much (degrees) above the
+#: least seen in this posture: it passed its most upright (a tilt not about the posture's axis),
+#: and going on would turn it over the other way.
+POSTURE_PAST_DEG = 1.0
 
 
 def new_epoch() -> str:
@@ -190,6 +194,9 @@ class ControlLoop:
         self._answered: Command | None = None
         self._unknown_logged: set[str] = set()
         self._last_error = ""
+        #: the least tilt (degrees) seen while driving the safe posture; None: not in it.
+        #: ``math.inf`` once it ended: hold until decisions are followed again
+        self._posture_least: float | None = None
         #: this run's epoch, sent in every Facts; a new one at each reset (a new sim run)
         self.epoch = new_epoch()
         #: facts seq -> (wall time sent, sim time), sent in this epoch and not yet answered
@@ -443,6 +450,7 @@ class ControlLoop:
         settled = lp.goal_reached or lp.idle > IDLE_DECISIONS
         if settled and not d.perform and d.facts_seq == lp.facts_seq:
             return self._finish(p.state, p.scene)
+        self._posture_least = None  # following decisions: a next posture starts afresh
         hints = servo_hints(p.scene, self.semint, self.interp.memory)
         res = self.servo.tick(p.q, d.perform, hints)
         for prim in res.unknown:
@@ -493,17 +501,25 @@ class ControlLoop:
         """The safe posture's primitives for this state (empty: hold still).
 
         The task's ``[safety].posture``, names filled in, while the source is tilted more than
-        ``upright_deg`` (the source's z axis from the world's vertical).
+        ``upright_deg`` (the source's z axis from the world's vertical) and its tilt has not grown
+        ``POSTURE_PAST_DEG`` above the least seen in this posture; once ended, it stays ended
+        (hold still) until decisions are followed again.
         """
         safety, setup = self.task.safety, self.setup
-        if not safety.posture or setup is None:
+        if not safety.posture or setup is None or self._posture_least == math.inf:
             return ()
         pose = p.state.objects.get(setup.source)
         if pose is None:
             return ()
         z = placement(pose).rotation[2, 2]
-        if math.degrees(math.acos(max(-1.0, min(1.0, float(z))))) <= safety.upright_deg:
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(z)))))
+        least = tilt if self._posture_least is None else min(self._posture_least, tilt)
+        if tilt <= safety.upright_deg or tilt > least + POSTURE_PAST_DEG:
+            if tilt > safety.upright_deg:
+                log.warning("safe posture ended %.1f deg from upright: it passed its least", tilt)
+            self._posture_least = math.inf
             return ()
+        self._posture_least = least
         names = {"source": setup.source, "destination": setup.destination}
         return tuple(prim.format(**names) for prim in safety.posture)
 

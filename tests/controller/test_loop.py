@@ -550,3 +550,31 @@ def test_a_decision_too_old_holds_the_posture_or_stands_still_as_configured(pr2,
         rig.loop.on_reasoner(TOKEN, False)  # lost: the posture whatever the setting
         _, lost = rig.answer(3, now=1.0)
         assert not lost.command.stop and "safe posture: reasoner liveliness" in lost.command.reason
+
+
+def test_the_safe_posture_ends_when_the_source_passes_its_most_upright(pr2, hold_q, caplog):
+    """A tilt not about the posture's axis has a least above upright_deg: past it, the posture
+    would turn the source over the other way (seen once: the cup emptied after a kill -9)."""
+    rig = Rig(pr2, hold_q(pr2), posture=True)
+    loop = rig.loop
+    rig.answer(0)
+    loop.on_decision(rig.decision(1, ["increaseTilting(cup)"]), 0.0)
+    rig.answer(1)
+    loop.on_reasoner(TOKEN, False)
+    base = rig.cup
+    with caplog.at_level(logging.WARNING, logger="kbs.controller"):
+        for k, deg in enumerate((40.0, 39.0, 38.0, 38.5, 39.5, 38.0, 10.0), start=2):
+            rig.cup = pin.SE3(pin.utils.rpyToMatrix(np.radians(deg), 0, 0), base.translation)
+            _, step = rig.answer(k)
+            if deg == 39.5:
+                assert stopped(step, "liveliness")  # 1.5 deg past its least: ended
+            elif k < 6:
+                assert not step.command.stop and "safe posture" in step.command.reason
+        assert stopped(step, "liveliness")  # and it stays ended, even if the tilt shrinks again
+    assert "safe posture ended 39.5 deg from upright" in caplog.text
+    loop.on_reasoner(TOKEN, True)
+    loop.on_decision(rig.decision(2, ["moveUp(cup)"]), 0.0)
+    assert moving(rig.answer(9)[1])
+    loop.on_reasoner(TOKEN, False)
+    rig.cup = pin.SE3(pin.utils.rpyToMatrix(np.radians(30.0), 0, 0), base.translation)
+    assert "safe posture" in rig.answer(10)[1].command.reason  # a new posture starts afresh
