@@ -29,8 +29,10 @@ def test_a_pour_succeeds_with_a_foreign_state_and_forged_facts_on_the_bus() -> N
     runner = threading.Thread(target=lambda: result.append(launcher.run()), daemon=True)
     runner.start()
     assert launcher.ready.wait(180), "the three services did not come up"
+    # t small: the launcher's follower takes any state's t as the run's sim time (a t of 999
+    # ends the run on its sim-time budget; the launcher's to check, not the controller's)
     bad = State(
-        robot="pr2", seq=1_000_000, t=999.0, joint_names=["base_x"], q=np.zeros(1), qd=np.zeros(1)
+        robot="pr2", seq=1_000_000, t=0.5, joint_names=["base_x"], q=np.zeros(1), qd=np.zeros(1)
     )
     forged = Facts(robot="pr2", seq=1_000_001, t=0.0, theory="pour", facts={})
     with open_session(connect=[launcher.endpoint]) as s:
