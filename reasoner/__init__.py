@@ -7,14 +7,18 @@ Parse once, reason many times::
     result = theory.reason(["near(cup,bowl)", "-isTilted(cup)"], options=Options())
     result.perform, result.query, result.tags("canPourTo(cup,bowl)")
 
-Modules: ``syntax`` (lexer/parser, diagnostics, includes), ``grounding`` (semi-naive instantiation
-of rule templates), ``engine`` (the proof conditions, one linear worklist), ``explain`` (proof
-graphs), ``theory`` (the Theory and Result objects), ``bench`` (the benchmark families).
+Modules: ``syntax`` (lexer/parser, diagnostics, includes), ``loader`` (``load_theory``,
+``parse_theory_text``), ``theory`` (the Theory: labels, superiority, the facts-independent
+arrays), ``interning`` (literal ids), ``grounding`` (semi-naive instantiation of rule templates),
+``engine`` (the proof conditions, one linear worklist), ``result`` (the Result and Answer API),
+``explain`` (proof graphs), ``bench`` (the benchmark families).
 """
 
 from .engine import Options
+from .loader import load_theory, parse_theory_text
+from .result import Answer, Result
 from .syntax import Diagnostic, Literal, TheoryError, parse_literal
-from .theory import Answer, Result, Theory, load_theory, parse_theory_text
+from .theory import Theory
 
 __all__ = [
     "Answer",
