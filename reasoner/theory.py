@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from . import engine
 from .engine import Options
 from .grounding import Grounder
+from .interning import LiteralTable
 from .result import Result, RuleInfo
 from .syntax import (
     DEFEASIBLE,
@@ -25,7 +26,6 @@ from .syntax import (
     Literal,
     ParsedTheory,
     TheoryError,
-    complement_text,
     parse_literal,
 )
 
@@ -44,35 +44,6 @@ def gc_paused() -> Iterator[None]:
     finally:
         if was:
             gc.enable()
-
-
-class LiteralTable:
-    """Canonical literal text <-> integer id; a literal and its complement are ids 2k and 2k+1."""
-
-    __slots__ = ("ids", "texts")
-
-    def __init__(self) -> None:
-        self.ids: dict[str, int] = {}
-        self.texts: list[str] = []
-
-    def intern(self, text: str) -> int:
-        i = self.ids.get(text)
-        if i is not None:
-            return i
-        base = len(self.texts)
-        comp = complement_text(text)
-        if text.startswith("-"):
-            self.texts += (comp, text)
-            self.ids[comp] = base
-            self.ids[text] = base + 1
-            return base + 1
-        self.texts += (text, comp)
-        self.ids[text] = base
-        self.ids[comp] = base + 1
-        return base
-
-    def __len__(self) -> int:
-        return len(self.texts)
 
 
 class Theory:
@@ -189,18 +160,18 @@ class Theory:
         table = LiteralTable()
         self.table = table
         get = table.ids.get
-        intern = table.intern
+        add = table.add
         g_heads: list[int] = []
         g_bodies: list[tuple[int, ...]] = []
         for g in ground:
             h = get(g[2])
-            g_heads.append(intern(g[2]) if h is None else h)
+            g_heads.append(add(g[2]) if h is None else h)
             b = g[3]
             if b:
                 ids = []
                 for x in b:
                     i = get(x)
-                    ids.append(intern(x) if i is None else i)
+                    ids.append(add(x) if i is None else i)
                 g_bodies.append(tuple(ids))
             else:
                 g_bodies.append(())
@@ -274,26 +245,17 @@ class Theory:
         # literals new in this cycle get ids after the theory's own, in a table of the cycle's
         # own: the theory is never changed by reasoning, and each cycle's arrays are sized by
         # what the cycle uses, not by every literal ever seen
-        static_ids = self.table.ids
-        n0 = len(self.table.texts)
-        extra_ids: dict[str, int] = {}
-        extra_texts: list[str] = []
+        extra = LiteralTable(first_id=len(self.table.texts))
+        static_get = self.table.ids.get
+        extra_get = extra.ids.get
+        add = extra.add
 
         def intern(text: str) -> int:
-            i = static_ids.get(text)
+            i = static_get(text)
             if i is None:
-                i = extra_ids.get(text)
+                i = extra_get(text)
                 if i is None:
-                    base = n0 + len(extra_texts)
-                    comp = complement_text(text)
-                    if text.startswith("-"):
-                        extra_texts.extend((comp, text))
-                        extra_ids[comp] = base
-                        i = extra_ids[text] = base + 1
-                    else:
-                        extra_texts.extend((text, comp))
-                        extra_ids[comp] = base + 1
-                        i = extra_ids[text] = base
+                    i = add(text)
             return i
 
         heads = list(self.g_heads)
@@ -320,7 +282,7 @@ class Theory:
         sup = self.g_sup
         if self.t_sup and inst_origin:
             sup = list(sup) + self._template_sup(heads, n_static, n_fact_end, inst_origin)
-        concl = engine.infer(n0 + len(extra_texts), heads, kinds, bodies, sup, options)
+        concl = engine.infer(extra.first_id + len(extra.texts), heads, kinds, bodies, sup, options)
         t2 = time.perf_counter()
         return Result(
             self,
@@ -330,8 +292,8 @@ class Theory:
             n_fact_end,
             inst_origin,
             {"parse_ms": self.parse_ms, "ground_ms": (t1 - t0) * 1e3, "infer_ms": (t2 - t1) * 1e3},
-            extra_ids,
-            extra_texts,
+            extra.ids,
+            extra.texts,
         )
 
     def _template_sup(self, heads, n_static, n_fact_end, inst_origin) -> list[tuple[int, int]]:
