@@ -9,6 +9,7 @@ id ^ 1), the superiority pairs between ground rules and the compiled join plans 
 from __future__ import annotations
 
 import gc
+import graphlib
 import time
 from array import array
 from collections.abc import Iterable, Iterator
@@ -116,7 +117,7 @@ class Theory:
 
         # -- superiority --------------------------------------------------------------------------
         sup_origin_pairs: set[tuple[int, int]] = set()
-        graph: dict[str, set[str]] = {}
+        beats: list[tuple[str, str]] = []  # label pairs a > b, as written
         for a, b, fi, line, ca, cb in parsed.superiority:
             ok = True
             for name, col in ((a, ca), (b, cb)):
@@ -133,11 +134,11 @@ class Theory:
                     )
                     ok = False
             if ok:
-                graph.setdefault(a, set()).add(b)
+                beats.append((a, b))
                 for w in members(a):
                     for lo in members(b):
                         sup_origin_pairs.add((w, lo))
-        cycle = _find_cycle(graph)
+        cycle = _cycle(beats)
         if cycle:
             where = {
                 (a, b): (self.files[fi], line, ca) for a, b, fi, line, ca, _ in parsed.superiority
@@ -317,28 +318,22 @@ class Theory:
         return out
 
 
-def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
-    """A cycle in the label graph of the superiority relation, if there is one (iterative DFS)."""
-    color: dict[str, int] = {}
-    for root in graph:
-        if root in color:
-            continue
-        stack = [(root, iter(graph.get(root, ())))]
-        path = [root]
-        color[root] = 1
-        while stack:
-            node, it = stack[-1]
-            nxt = next(it, None)
-            if nxt is None:
-                stack.pop()
-                path.pop()
-                color[node] = 2
-                continue
-            c = color.get(nxt, 0)
-            if c == 1:
-                return path[path.index(nxt) :] + [nxt]
-            if c == 0:
-                color[nxt] = 1
-                path.append(nxt)
-                stack.append((nxt, iter(graph.get(nxt, ()))))
+def _cycle(beats: list[tuple[str, str]]) -> list[str] | None:
+    """A cycle of the superiority relation, ``[a, b, a]`` for ``a > b, b > a``; None if acyclic.
+
+    Only a label both above and below another can be on a cycle; when none is (the usual case,
+    teams of rules included) nothing is searched. Otherwise graphlib searches from the first label
+    written, each winner before its losers, so the cycle reported is the first one written.
+    """
+    above = {a for a, _ in beats}
+    if not any(b in above for _, b in beats):
+        return None
+    order: graphlib.TopologicalSorter[str] = graphlib.TopologicalSorter()
+    for a, b in beats:
+        order.add(a)
+        order.add(b, a)  # a before b, so a cycle reads a > b > ... > a
+    try:
+        order.prepare()
+    except graphlib.CycleError as err:
+        return list(err.args[1])
     return None

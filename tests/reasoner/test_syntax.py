@@ -190,3 +190,11 @@ def test_superiority_cycle_warns_at_the_closing_line():
     t = parse_theory_text("a: => p\nb: => -p\na > b\nb > a\n", "cyc.dfl")
     (w,) = t.warnings
     assert str(w) == "cyc.dfl:4:1: superiority has a cycle: a > b > a"
+
+
+def test_superiority_cycle_reached_from_outside_it_and_a_self_loop():
+    src = "a: => p\nb: => -p\nc: => p\nd: => -p\nd > b\na > b\nb > c\nc > a\n"
+    (w,) = parse_theory_text(src, "cyc.dfl").warnings
+    assert str(w) == "cyc.dfl:6:1: superiority has a cycle: b > c > a > b"
+    (w,) = parse_theory_text("a: => p\nb: => -p\na > b\nb > b\n", "cyc.dfl").warnings
+    assert str(w) == "cyc.dfl:4:1: superiority has a cycle: b > b"
