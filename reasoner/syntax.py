@@ -35,6 +35,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 STRICT, DEFEASIBLE, DEFEATER = 0, 1, 2
 ARROWS = {"->": STRICT, "=>": DEFEASIBLE, "~>": DEFEATER}
@@ -111,9 +112,20 @@ def complement_text(text: str) -> str:
     return text[1:] if text.startswith("-") else "-" + text
 
 
+class GroundRule(NamedTuple):
+    """A rule without variables as written, literals as canonical texts (a tuple: 1e6 are cheap)."""
+
+    label: str | None
+    kind: int  # STRICT, DEFEASIBLE or DEFEATER
+    head: str
+    body: tuple[str, ...]
+    file_index: int  # into ParsedTheory.files
+    line: int
+
+
 @dataclass
 class RuleRecord:
-    """A rule as written. ``head``/``body`` are Literals; for ground rules also canonical texts."""
+    """A rule with variables (a template) as written; ``head``/``body`` are Literals."""
 
     label: str | None
     kind: int
@@ -131,11 +143,9 @@ class RuleRecord:
 
 @dataclass
 class ParsedTheory:
-    """Everything read from a set of files: rules (tuples for ground ones), superiority, notes."""
+    """Everything read from a set of files: rules, superiority, notes."""
 
-    # Ground rules as (label, kind, head_text, body_texts, file_index, line): a tuple per rule keeps
-    # a 1e6-rule file cheap. Templates (rules with variables) as RuleRecord.
-    ground: list[tuple] = field(default_factory=list)
+    ground: list[GroundRule] = field(default_factory=list)
     templates: list[RuleRecord] = field(default_factory=list)
     superiority: list[tuple[str, str, int, int, int, int]] = field(default_factory=list)
     files: list[str] = field(default_factory=list)
@@ -372,6 +382,8 @@ class _FileReader:
         file_index = len(res.files)
         res.files.append(filename)
         ground_append = res.ground.append
+        # the same GroundRule as GroundRule(...), ~0.15 us a rule faster (no Python-level __new__)
+        new_tuple, rule_type = tuple.__new__, GroundRule
         rule_match = _RULE_RE.match
         lit_findall = _LIT_RE.findall
         for lineno, raw in enumerate(text.splitlines(), 1):
@@ -393,7 +405,9 @@ class _FileReader:
                         body_t = tuple([_canon(b) for b in body_t])
                 else:
                     body_t = tuple([_canon(b) for b in lit_findall(body)])
-                ground_append((label, kind, _canon(head), body_t, file_index, lineno))
+                ground_append(
+                    new_tuple(rule_type, (label, kind, _canon(head), body_t, file_index, lineno))
+                )
                 continue
             if m is not None and m.group(2):  # a template with a body: fast unless it warns
                 label, body, arrow, head = m.groups()
@@ -413,7 +427,8 @@ class _FileReader:
                 continue
             m = _FACT_RE.match(line) if "?" not in line else None
             if m is not None:
-                ground_append((None, STRICT, _canon(m.group(1)), (), file_index, lineno))
+                fact = (None, STRICT, _canon(m.group(1)), (), file_index, lineno)
+                ground_append(new_tuple(rule_type, fact))
                 continue
             self._slow_line(line, filename, file_index, lineno, base_dir)
 
@@ -531,7 +546,9 @@ class _FileReader:
                 )
             else:
                 self.res.ground.append(
-                    (lab, kind, str(head), tuple(str(b) for b in body_lits), file_index, lineno)
+                    GroundRule(
+                        lab, kind, str(head), tuple(str(b) for b in body_lits), file_index, lineno
+                    )
                 )
 
 

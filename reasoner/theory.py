@@ -24,8 +24,10 @@ from .syntax import (
     DEFEASIBLE,
     STRICT,
     Diagnostic,
+    GroundRule,
     Literal,
     ParsedTheory,
+    RuleRecord,
     TheoryError,
     parse_literal,
 )
@@ -73,8 +75,8 @@ class Theory:
                     groups[lab] = [prev, o]
 
         for o, g in enumerate(ground):
-            if g[0] is not None:
-                note(g[0], o)
+            if g.label is not None:
+                note(g.label, o)
         for k, t in enumerate(templates):
             if t.label is not None:
                 note(t.label, n_g + k)
@@ -85,7 +87,7 @@ class Theory:
 
         def place(o: int) -> tuple[int, int]:
             if o < n_g:
-                return ground[o][4], ground[o][5]
+                return ground[o].file_index, ground[o].line
             t = templates[o - n_g]
             return file_idx.get(t.file, 0), t.line
 
@@ -107,7 +109,7 @@ class Theory:
                     )
                 )
                 if o < n_g:
-                    ground[o] = (new, *ground[o][1:])
+                    ground[o] = ground[o]._replace(label=new)
                 else:
                     templates[o - n_g].label = new
         # a rule written with several heads is split; its label names every part
@@ -163,22 +165,37 @@ class Theory:
         get = table.ids.get
         add = table.add
         g_heads: list[int] = []
+        g_kinds: list[int] = []
         g_bodies: list[tuple[int, ...]] = []
-        for g in ground:
-            h = get(g[2])
-            g_heads.append(add(g[2]) if h is None else h)
-            b = g[3]
-            if b:
+        # what explanations need, in flat arrays: the literal texts live in the table, and a
+        # tuple per rule holding a second copy of each text would double the memory
+        g_labels: list[str | None] = []
+        g_files = array("H")
+        g_lines = array("I")
+        # one pass, each rule unpacked once: reading a NamedTuple's fields one at a time, in a
+        # pass per field, costs ~0.1 us a rule more (a tuple subclass misses the fast paths)
+        for label, kind, head, body, file_index, line in ground:
+            h = get(head)
+            g_heads.append(add(head) if h is None else h)
+            if body:
                 ids = []
-                for x in b:
+                for x in body:
                     i = get(x)
                     ids.append(add(x) if i is None else i)
                 g_bodies.append(tuple(ids))
             else:
                 g_bodies.append(())
+            g_kinds.append(kind)
+            g_labels.append(label)
+            g_files.append(file_index)
+            g_lines.append(line)
         self.g_heads = g_heads
-        self.g_kinds = [g[1] for g in ground]
+        self.g_kinds = g_kinds
         self.g_bodies = g_bodies
+        self.n_ground = len(ground)
+        self.g_labels = g_labels
+        self.g_files = g_files
+        self.g_lines = g_lines
         # superiority between ground rules, complementary heads only
         self.g_sup: list[tuple[int, int]] = []
         self.t_sup: list[tuple[int, int]] = []
@@ -188,21 +205,19 @@ class Theory:
                     self.g_sup.append((w, lo))
             else:
                 self.t_sup.append((w, lo))
-        self.grounder = Grounder(templates, [(g[2], g[3]) for g in ground]) if templates else None
+        self.grounder = (
+            Grounder(templates, [(g.head, g.body) for g in ground]) if templates else None
+        )
         self._fact_cache: dict[str, tuple[str, tuple]] = {}
-        # keep only what explanations need, in flat arrays: the literal texts live in the table,
-        # and a tuple per rule holding a second copy of each text would double the memory
-        self.n_ground = len(ground)
-        self.g_labels: list[str | None] = [g[0] for g in ground]
-        self.g_files = array("H", [g[4] for g in ground])
-        self.g_lines = array("I", [g[5] for g in ground])
 
     @staticmethod
-    def _where(o: int, ground: list[tuple], templates: list, files: list[str]) -> tuple[str, int]:
+    def _where(
+        o: int, ground: list[GroundRule], templates: list[RuleRecord], files: list[str]
+    ) -> tuple[str, int]:
         n_g = len(ground)
         if o < n_g:
             g = ground[o]
-            return files[g[-2]], g[-1]
+            return files[g.file_index], g.line
         t = templates[o - n_g]
         return t.file, t.line
 

@@ -9,7 +9,7 @@ from reasoner.syntax import parse_sources
 
 def grounder(src: str) -> Grounder:
     parsed = parse_sources([("g.dfl", src, None)])
-    return Grounder(parsed.templates, [(g[2], g[3]) for g in parsed.ground], count_work=True)
+    return Grounder(parsed.templates, [(g.head, g.body) for g in parsed.ground], count_work=True)
 
 
 def atoms(g: Grounder, *texts: str):
