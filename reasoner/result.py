@@ -10,12 +10,12 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 from . import engine
 from .engine import MINUS, PLUS, Options
 from .syntax import Literal, literal_from_canonical, parse_literal
 
+TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (~5 ms at every start)
 if TYPE_CHECKING:
     from .theory import Theory
 

@@ -35,7 +35,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
 
 STRICT, DEFEASIBLE, DEFEATER = 0, 1, 2
 ARROWS = {"->": STRICT, "=>": DEFEASIBLE, "~>": DEFEATER}
@@ -112,15 +111,13 @@ def complement_text(text: str) -> str:
     return text[1:] if text.startswith("-") else "-" + text
 
 
-class GroundRule(NamedTuple):
-    """A rule without variables as written, literals as canonical texts (a tuple: 1e6 are cheap)."""
-
-    label: str | None
-    kind: int  # STRICT, DEFEASIBLE or DEFEATER
-    head: str
-    body: tuple[str, ...]
-    file_index: int  # into ParsedTheory.files
-    line: int
+#: A ground rule (no variables) as written, its literals as canonical texts: the tuple
+#: (label, kind, head, body, file_index, line), file_index into ParsedTheory.files. Readers unpack
+#: it with these names or index it with the constants below. A plain tuple and not a NamedTuple:
+#: a tuple subclass costs ~0.1 us more a rule to build and misses CPython's fast paths for tuples
+#: when read, +2-3% instructions to load and reason on chain(1e5) (BENCHMARKS.md, reasoner).
+GroundRule = tuple[str | None, int, str, tuple[str, ...], int, int]
+LABEL, KIND, HEAD, BODY, FILE_INDEX, LINE = range(6)
 
 
 @dataclass
@@ -382,8 +379,6 @@ class _FileReader:
         file_index = len(res.files)
         res.files.append(filename)
         ground_append = res.ground.append
-        # the same GroundRule as GroundRule(...), ~0.15 us a rule faster (no Python-level __new__)
-        new_tuple, rule_type = tuple.__new__, GroundRule
         rule_match = _RULE_RE.match
         lit_findall = _LIT_RE.findall
         for lineno, raw in enumerate(text.splitlines(), 1):
@@ -405,9 +400,7 @@ class _FileReader:
                         body_t = tuple([_canon(b) for b in body_t])
                 else:
                     body_t = tuple([_canon(b) for b in lit_findall(body)])
-                ground_append(
-                    new_tuple(rule_type, (label, kind, _canon(head), body_t, file_index, lineno))
-                )
+                ground_append((label, kind, _canon(head), body_t, file_index, lineno))
                 continue
             if m is not None and m.group(2):  # a template with a body: fast unless it warns
                 label, body, arrow, head = m.groups()
@@ -427,8 +420,7 @@ class _FileReader:
                 continue
             m = _FACT_RE.match(line) if "?" not in line else None
             if m is not None:
-                fact = (None, STRICT, _canon(m.group(1)), (), file_index, lineno)
-                ground_append(new_tuple(rule_type, fact))
+                ground_append((None, STRICT, _canon(m.group(1)), (), file_index, lineno))
                 continue
             self._slow_line(line, filename, file_index, lineno, base_dir)
 
@@ -546,9 +538,7 @@ class _FileReader:
                 )
             else:
                 self.res.ground.append(
-                    GroundRule(
-                        lab, kind, str(head), tuple(str(b) for b in body_lits), file_index, lineno
-                    )
+                    (lab, kind, str(head), tuple(str(b) for b in body_lits), file_index, lineno)
                 )
 
 

@@ -14,6 +14,7 @@ import time
 from array import array
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
+from operator import itemgetter
 
 from . import engine
 from .engine import Options
@@ -21,7 +22,13 @@ from .grounding import Grounder
 from .interning import LiteralTable
 from .result import Result, RuleInfo
 from .syntax import (
+    BODY,
     DEFEASIBLE,
+    FILE_INDEX,
+    HEAD,
+    KIND,
+    LABEL,
+    LINE,
     STRICT,
     Diagnostic,
     GroundRule,
@@ -74,9 +81,9 @@ class Theory:
                 else:
                     groups[lab] = [prev, o]
 
-        for o, g in enumerate(ground):
-            if g.label is not None:
-                note(g.label, o)
+        for o, label in enumerate(_column(ground, LABEL)):
+            if label is not None:
+                note(label, o)
         for k, t in enumerate(templates):
             if t.label is not None:
                 note(t.label, n_g + k)
@@ -87,7 +94,7 @@ class Theory:
 
         def place(o: int) -> tuple[int, int]:
             if o < n_g:
-                return ground[o].file_index, ground[o].line
+                return ground[o][FILE_INDEX], ground[o][LINE]
             t = templates[o - n_g]
             return file_idx.get(t.file, 0), t.line
 
@@ -109,7 +116,7 @@ class Theory:
                     )
                 )
                 if o < n_g:
-                    ground[o] = ground[o]._replace(label=new)
+                    ground[o] = (new, *ground[o][KIND:])  # the label replaced
                 else:
                     templates[o - n_g].label = new
         # a rule written with several heads is split; its label names every part
@@ -165,16 +172,8 @@ class Theory:
         get = table.ids.get
         add = table.add
         g_heads: list[int] = []
-        g_kinds: list[int] = []
         g_bodies: list[tuple[int, ...]] = []
-        # what explanations need, in flat arrays: the literal texts live in the table, and a
-        # tuple per rule holding a second copy of each text would double the memory
-        g_labels: list[str | None] = []
-        g_files = array("H")
-        g_lines = array("I")
-        # one pass, each rule unpacked once: reading a NamedTuple's fields one at a time, in a
-        # pass per field, costs ~0.1 us a rule more (a tuple subclass misses the fast paths)
-        for label, kind, head, body, file_index, line in ground:
+        for _, _, head, body, _, _ in ground:
             h = get(head)
             g_heads.append(add(head) if h is None else h)
             if body:
@@ -185,17 +184,15 @@ class Theory:
                 g_bodies.append(tuple(ids))
             else:
                 g_bodies.append(())
-            g_kinds.append(kind)
-            g_labels.append(label)
-            g_files.append(file_index)
-            g_lines.append(line)
         self.g_heads = g_heads
-        self.g_kinds = g_kinds
+        self.g_kinds = _column(ground, KIND)
         self.g_bodies = g_bodies
+        # what explanations need, in flat arrays: the literal texts live in the table, and a
+        # tuple per rule holding a second copy of each text would double the memory
         self.n_ground = len(ground)
-        self.g_labels = g_labels
-        self.g_files = g_files
-        self.g_lines = g_lines
+        self.g_labels: list[str | None] = _column(ground, LABEL)
+        self.g_files = array("H", _column(ground, FILE_INDEX))
+        self.g_lines = array("I", _column(ground, LINE))
         # superiority between ground rules, complementary heads only
         self.g_sup: list[tuple[int, int]] = []
         self.t_sup: list[tuple[int, int]] = []
@@ -206,7 +203,7 @@ class Theory:
             else:
                 self.t_sup.append((w, lo))
         self.grounder = (
-            Grounder(templates, [(g.head, g.body) for g in ground]) if templates else None
+            Grounder(templates, [(g[HEAD], g[BODY]) for g in ground]) if templates else None
         )
         self._fact_cache: dict[str, tuple[str, tuple]] = {}
 
@@ -217,7 +214,7 @@ class Theory:
         n_g = len(ground)
         if o < n_g:
             g = ground[o]
-            return files[g.file_index], g.line
+            return files[g[FILE_INDEX]], g[LINE]
         t = templates[o - n_g]
         return t.file, t.line
 
@@ -331,6 +328,11 @@ class Theory:
                 for s in by_head.get(heads[r] ^ 1, ()):
                     out.append((r, s))
         return out
+
+
+def _column(rules: list[GroundRule], field: int) -> list:
+    """One field of every ground rule (``map(itemgetter)`` loops in C, a comprehension does not)."""
+    return list(map(itemgetter(field), rules))
 
 
 def _cycle(beats: list[tuple[str, str]]) -> list[str] | None:

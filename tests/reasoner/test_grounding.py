@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from reasoner import Options, parse_theory_text
 from reasoner.grounding import Grounder
-from reasoner.syntax import parse_sources
+from reasoner.syntax import BODY, HEAD, parse_sources
 
 
 def grounder(src: str) -> Grounder:
     parsed = parse_sources([("g.dfl", src, None)])
-    return Grounder(parsed.templates, [(g.head, g.body) for g in parsed.ground], count_work=True)
+    return Grounder(parsed.templates, [(g[HEAD], g[BODY]) for g in parsed.ground], count_work=True)
 
 
 def atoms(g: Grounder, *texts: str):

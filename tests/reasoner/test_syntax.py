@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from reasoner import Literal, TheoryError, load_theory, parse_literal, parse_theory_text
-from reasoner.syntax import _LineParser, _tokenize, parse_sources
+from reasoner.syntax import LABEL, _LineParser, _tokenize, parse_sources
 
 
 def errors_of(src: str) -> list[str]:
@@ -65,7 +65,7 @@ def test_fast_and_slow_paths_build_the_same_rules():
         if line.strip() and not line.lstrip().startswith("#") and ">" in line and ":" in line:
             reader._slow_line(line, "f.dfl", 0, n, None)
     assert res.errors == []
-    fast_labelled = [g[:4] for g in fast.ground if g[0] is not None and g[0] != "25a"]
+    fast_labelled = [g[:4] for g in fast.ground if g[LABEL] is not None and g[LABEL] != "25a"]
     assert [g[:4] for g in res.ground] == fast_labelled
 
 
