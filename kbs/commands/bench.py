@@ -19,7 +19,7 @@ import sys
 #: benchmark name -> module providing add_bench_arguments(parser) and run_bench(args) -> dict
 BENCHES = {
     "reasoner": "reasoner.bench",
-    "service": "reasoner.service_bench",
+    "service": "kbs.bench.service",
     "sim": "sim.bench",
     "controller": "controller.bench",
 }

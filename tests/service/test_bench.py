@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from reasoner.service_bench import add_bench_arguments, run_bench
+from kbs.bench.service import add_bench_arguments, run_bench
 
 
 def test_service_bench_small_run() -> None:
