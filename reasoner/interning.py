@@ -8,8 +8,6 @@ of its own (``first_id``), so reasoning never changes the theory.
 
 from __future__ import annotations
 
-from .syntax import complement_text
-
 
 class LiteralTable:
     """Canonical literal text <-> integer id, ids from ``first_id`` on, complements paired."""
@@ -32,13 +30,14 @@ class LiteralTable:
         Hot loops look up ``ids`` themselves and call this only for a new literal.
         """
         base = self.first_id + len(self.texts)
-        comp = complement_text(text)
         ids = self.ids
-        if text.startswith("-"):
+        if text.startswith("-"):  # the complement inline (syntax.complement_text): one call less
+            comp = text[1:]
             self.texts += (comp, text)
             ids[comp] = base
             ids[text] = base + 1
             return base + 1
+        comp = "-" + text
         self.texts += (text, comp)
         ids[text] = base
         ids[comp] = base + 1
