@@ -33,6 +33,7 @@ from typing import Any
 
 from protocol import TheoryEvent, TheoryInfo
 from protocol.keys import BadName, check_name
+from reasoner.syntax import TheoryError, check_text, decode_utf8
 
 log = logging.getLogger("kbs.reasoner.library")
 
@@ -171,9 +172,9 @@ class Library:
         if len(raw) > MAX_FILE:
             return self._reject(name, [f"{path}:1:1: file above {MAX_FILE} bytes"], "file", recheck)
         try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            return self._reject(name, [f"{path}:1:1: not UTF-8 text: {exc}"], "file", recheck)
+            text = decode_utf8(raw, str(path))
+        except TheoryError as err:
+            return self._reject(name, [str(d) for d in err.diagnostics], "file", recheck)
         return self._install(name, text, str(path), "file", recheck)
 
     def swap_source(self, name: str, source: str) -> Outcome:
@@ -184,6 +185,10 @@ class Library:
         """
         check_name(name, "theory name")
         filename = str(self.path_of(name))
+        try:
+            check_text(source, filename)
+        except TheoryError as err:
+            return self._reject(name, [str(d) for d in err.diagnostics], "remote")
         outside = self._outside_includes(source, filename)
         if outside:
             return self._reject(name, outside, "remote")

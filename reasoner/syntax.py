@@ -67,6 +67,41 @@ class TheoryError(ValueError):
         super().__init__("\n".join(str(d) for d in self.diagnostics))
 
 
+def decode_utf8(raw: bytes, filename: str) -> str:
+    """The text of a theory file's bytes; TheoryError at the first byte that is not UTF-8.
+
+    The diagnostic names the line and column (in characters, from 1) where the bad byte sits and
+    the byte itself, so a binary file or one saved in Latin-1 is a place to fix, not a traceback.
+    """
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        start = exc.start
+    line = raw.count(b"\n", 0, start) + 1
+    line_start = raw.rfind(b"\n", 0, start) + 1
+    col = len(raw[line_start:start].decode("utf-8", "replace")) + 1
+    msg = f"not UTF-8 text: byte 0x{raw[start]:02x} cannot be decoded (save the file as UTF-8)"
+    raise TheoryError([Diagnostic(filename, line, col, msg)])
+
+
+def check_text(text: str, filename: str) -> None:
+    """TheoryError at the first character of ``text`` that UTF-8 cannot encode (a lone surrogate).
+
+    Only a text handed in from Python can hold one (the wire decodes strict UTF-8); it would
+    otherwise fail later, when the library hashes the text into its version.
+    """
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        start = exc.start
+    else:
+        return
+    line = text.count("\n", 0, start) + 1
+    col = start - (text.rfind("\n", 0, start) + 1) + 1
+    msg = f"not valid text: U+{ord(text[start]):04X} cannot be encoded as UTF-8"
+    raise TheoryError([Diagnostic(filename, line, col, msg)])
+
+
 @dataclass(frozen=True)
 class Literal:
     """A literal: ``neg`` + predicate + arguments (variables start with ``?``).
@@ -359,9 +394,16 @@ class _FileReader:
         if resolved in self.seen:
             return  # a file included twice (not in a cycle) is read once
         try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
+            raw = path.read_bytes()
+        except OSError as exc:
             self._error_at(where, display, f"cannot read '{display}': {exc.strerror or exc}")
+            return
+        try:
+            text = decode_utf8(raw, display)
+        except TheoryError as err:
+            self.res.errors.extend(err.diagnostics)  # at the bad byte, in the included file
+            if where is not None:
+                self._error_at(where, display, f"cannot read '{display}': not UTF-8 text")
             return
         self.seen.add(resolved)
         self.stack.append(resolved)

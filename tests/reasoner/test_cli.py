@@ -140,3 +140,21 @@ def test_table_output_and_help(files):
 def test_missing_theory_file_exit_2(tmp_path):
     p = kbs("reason", str(tmp_path / "nope.dfl"), "--json")
     assert p.returncode == 2 and p.stdout == "" and "cannot read" in p.stderr
+
+
+def test_non_utf8_theory_is_a_diagnostic_at_the_bad_byte_exit_2(tmp_path):
+    """O6: a file that is not UTF-8 gave a traceback (exit 1); now file:line:col and exit 2."""
+    bad = tmp_path / "bad.dfl"
+    bad.write_bytes(b"r1: => P_a\nr2: => caf\xc3\xa9 \xe9t\xe9\n")
+    p = kbs("reason", str(bad), "--json")
+    assert p.returncode == 2 and p.stdout == "" and "Traceback" not in p.stderr
+    assert p.stderr.splitlines()[0] == (
+        f"{bad}:2:13: not UTF-8 text: byte 0xe9 cannot be decoded (save the file as UTF-8)"
+    )
+    main = tmp_path / "main.dfl"
+    main.write_text('r0: => P_b\n@include "bad.dfl"\n')
+    p = kbs("reason", str(main))
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    lines = p.stderr.splitlines()
+    assert lines[0].startswith(f"{bad}:2:13: not UTF-8 text: byte 0xe9")
+    assert lines[1] == f"{main}:2:10: cannot read '{bad}': not UTF-8 text"

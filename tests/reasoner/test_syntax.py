@@ -198,3 +198,23 @@ def test_superiority_cycle_reached_from_outside_it_and_a_self_loop():
     assert str(w) == "cyc.dfl:6:1: superiority has a cycle: b > c > a > b"
     (w,) = parse_theory_text("a: => p\nb: => -p\na > b\nb > b\n", "cyc.dfl").warnings
     assert str(w) == "cyc.dfl:4:1: superiority has a cycle: b > b"
+
+
+def test_not_utf8_names_line_column_and_byte():
+    from reasoner.syntax import check_text, decode_utf8
+
+    assert decode_utf8("r: => é\n".encode(), "t.dfl") == "r: => é\n"
+    for raw, line, col, byte in [
+        (b"\xff", 1, 1, "0xff"),
+        (b"a\nb\n\x00\xc3(", 3, 2, "0xc3"),  # a lead byte without its continuation
+        (b"\xc3\xa9\xc3\xa9x\x80", 1, 4, "0x80"),  # columns count characters, not bytes
+    ]:
+        with pytest.raises(TheoryError) as exc:
+            decode_utf8(raw, "t.dfl")
+        (d,) = exc.value.diagnostics
+        assert (d.file, d.line, d.col) == ("t.dfl", line, col) and f"byte {byte}" in d.message
+    with pytest.raises(TheoryError) as exc:
+        check_text("r: => a\nr2: => b\ud800\n", "t.dfl")
+    (d,) = exc.value.diagnostics
+    assert (d.line, d.col) == (2, 9) and "U+D800" in d.message
+    check_text("r: => é\n", "t.dfl")

@@ -163,3 +163,32 @@ def test_catch_up_on_changes_made_before_the_watcher_was_armed(tmp_path: Path) -
         watcher.stop()
     assert lib.get("pour").version != v0 and lib.get("late") is not None
     assert lib.get("scrape") is None and lib.stale() == ([], [])
+
+
+def test_a_file_that_is_not_utf8_is_a_rejection_like_any_other(tmp_path: Path) -> None:
+    """O6: binary over a served file (or in an include) is refused at its bad byte, no traceback."""
+    folder = copy_theories(tmp_path, ("pour", "drain"))
+    lib, events = _library(folder)
+    lib.load_all()
+    good = {n: lib.get(n) for n in ("pour", "drain")}
+    (folder / "pour.dfl").write_bytes(b"r1: => P_a\n\x89PNG\r\n\x1a\n\x00\xff")
+    out = lib.reload_file(folder / "pour.dfl")
+    assert not out.ok
+    assert out.diagnostics == [
+        f"{folder / 'pour.dfl'}:2:1: not UTF-8 text: byte 0x89 cannot be decoded "
+        "(save the file as UTF-8)"
+    ]
+    now = lib.get("pour")
+    assert now.status == "error" and now.error == out.diagnostics[0]
+    assert now.theory is good["pour"].theory and now.version == good["pour"].version
+    assert events[-1].kind == "rejected" and events[-1].diagnostics == out.diagnostics
+    # drain includes pour.dfl: its re-check is refused at the bad byte of the included file
+    inc = lib.reload_file(folder / "drain.dfl")
+    assert not inc.ok and inc.diagnostics[0] == out.diagnostics[0]
+    assert "drain.dfl:" in inc.diagnostics[1] and "not UTF-8 text" in inc.diagnostics[1]
+    assert lib.get("drain").version == good["drain"].version
+    assert lib.get("drain").theory is good["drain"].theory
+    # a remote text that UTF-8 cannot encode (only possible from Python: the wire is strict)
+    bad = lib.swap_source("pour", "r1: => P_a\nr2: => P_b\udcff\n")
+    assert not bad.ok and bad.diagnostics[0].startswith(f"{folder / 'pour.dfl'}:2:11: not valid")
+    assert lib.get("pour").version == good["pour"].version

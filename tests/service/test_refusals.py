@@ -1,0 +1,67 @@
+"""Theories the service refuses while it runs: the old version keeps serving, and it is visible.
+
+A refusal is a status ``error`` with its diagnostic (``kbs theories``), a ``rejected`` event and
+a log line, never a traceback; inferences keep getting the previous version.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from service_support import REPO, Reasoner, copy_theories, situation, wait_for
+
+from protocol import TheoryEvent, decode, keys
+from protocol.session import payload_bytes
+
+
+def _theories(r: Reasoner) -> dict[str, dict]:
+    out = subprocess.run(
+        [sys.executable, "-m", "kbs.cli", "theories", "--connect", r.endpoint, "--json"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    return {t["name"]: t for t in json.loads(out.stdout)}
+
+
+def _events(r: Reasoner) -> tuple[object, list[TheoryEvent]]:
+    got: list[TheoryEvent] = []
+    sub = r.session.declare_subscriber(
+        keys.EVENTS, lambda s: got.append(decode(payload_bytes(s), TheoryEvent))
+    )
+    time.sleep(0.3)
+    return sub, got
+
+
+def _refused_while_served(r: Reasoner, content: bytes, message: str) -> None:
+    """Overwrite pour.dfl with ``content``: refused with ``message``, the old version serves."""
+    facts, perform = situation(0)
+    before = r.infer("pour", facts)
+    assert before.result["perform"] == perform
+    sub, events = _events(r)
+    try:
+        (r.folder / "pour.dfl").write_bytes(content)
+        wait_for(lambda: any(e.kind == "rejected" and e.name == "pour" for e in events))
+        ev = next(e for e in events if e.kind == "rejected" and e.name == "pour")
+        assert ev.version == before.version and message in ev.diagnostics[0]
+        assert ev.diagnostics[0].startswith(f"{r.folder / 'pour.dfl'}:")
+        info = _theories(r)["pour"]
+        assert info["status"] == "error" and info["version"] == before.version
+        assert message in info["error"]
+        again = r.infer("pour", facts)
+        assert again.version == before.version and again.result["perform"] == perform
+        assert "rejected pour" in r.log() and "Traceback" not in r.log()
+    finally:
+        sub.undeclare()
+
+
+def test_binary_over_a_served_file_is_refused(start_reasoner, tmp_path: Path) -> None:
+    """O6: a binary overwrite logged a traceback, published nothing, and stayed ``ok``."""
+    r = start_reasoner(copy_theories(tmp_path / "th", ("pour",)))
+    _refused_while_served(r, b"\x89PNG\r\n\x1a\n\x00\x00\xff", "not UTF-8 text: byte 0x89")
