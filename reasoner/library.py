@@ -282,6 +282,11 @@ class Library:
         except RecursionError:
             diags = [f"{filename}:1:1: theory nested too deeply"]
             return self._reject(name, diags, origin, recheck)
+        from reasoner.loader import serving_problems
+
+        refused = serving_problems(theory)
+        if refused:
+            return self._reject(name, [str(d) for d in refused], origin, recheck)
         files = tuple(theory.files)
         stamps = tuple((f, *_stamp(Path(f))) for f in (files if origin == "file" else files[1:]))
         parts = [(Path(files[0]).name, text.encode("utf-8"))]

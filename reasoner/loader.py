@@ -10,8 +10,26 @@ import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from .syntax import parse_sources
+from .syntax import Diagnostic, parse_sources
 from .theory import Theory, gc_paused
+
+#: Why a theory that cannot conclude a motion primitive is not served (issue 19, O5: an emptied
+#: pour.dfl swapped in a 0-rule theory and the pour ended "done (success)" with nothing poured).
+NO_PRIMITIVE = (
+    "no rule concludes a motion primitive (P_...): a served theory must be able to decide motion"
+)
+
+
+def serving_problems(theory: Theory, severity: str = "error") -> list[Diagnostic]:
+    """What keeps ``theory`` from being served: no rule that can conclude a ``P_`` literal.
+
+    At ``file:1:1`` of its main file. The library refuses such a theory at load and swap;
+    ``kbs reason`` warns (``--strict``: an error), since a fragment may be reasoned on alone.
+    """
+    if theory.primitive_rules():
+        return []
+    main = theory.files[0] if theory.files else "<theory>"
+    return [Diagnostic(main, 1, 1, NO_PRIMITIVE, severity)]
 
 
 def load_theory(paths: Iterable[str | Path], strict: bool = False) -> Theory:

@@ -24,6 +24,7 @@ from .result import Result, RuleInfo
 from .syntax import (
     BODY,
     DEFEASIBLE,
+    DEFEATER,
     FILE_INDEX,
     HEAD,
     KIND,
@@ -217,6 +218,23 @@ class Theory:
             return files[g[FILE_INDEX]], g[LINE]
         t = templates[o - n_g]
         return t.file, t.line
+
+    def primitive_rules(self) -> int:
+        """How many rules can conclude a motion primitive: a positive ``P_`` head, not a defeater.
+
+        A theory with none can never decide motion, whatever the facts (the library refuses to
+        serve it); a scan of the heads, not kept, since only a load asks.
+        """
+        texts, first = self.table.texts, self.table.first_id
+        n = sum(
+            1
+            for h, k in zip(self.g_heads, self.g_kinds, strict=True)
+            if k != DEFEATER and texts[h - first].startswith("P_")
+        )
+        return n + sum(
+            1 for t in self.templates if t.kind != DEFEATER and not t.head.neg
+            and t.head.pred.startswith("P_")
+        )  # fmt: skip
 
     def rule_info(self, origin: int) -> RuleInfo:
         """Label and place of a rule as written (origin: ground index, or n_ground + template)."""

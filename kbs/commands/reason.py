@@ -11,7 +11,9 @@ A literal in neither +d nor -d is undecided.
 --json prints one object: "+D", "-D", "+d", "-d" (sorted canonical literals), "perform" and
 "query" (the +d P_ / Q_ literals, prefix stripped), "stats" (rule and literal counts, parse /
 ground / infer milliseconds), and "answers" for --ask, "explanation" for --explain.
-On a theory error: exit 2, the file:line:col lines on stderr, nothing on stdout.
+On a theory error: exit 2, the file:line:col lines on stderr, nothing on stdout. A theory with
+no rule that can conclude a motion primitive (``P_...``), which the reasoner service refuses to
+serve, is reasoned on with a warning; ``--strict`` makes it an error.
 """
 
 from __future__ import annotations
@@ -39,13 +41,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--strict",
         action="store_true",
-        help="treat warnings (duplicate labels, unbound head variables) as errors",
+        help="treat warnings (duplicate labels, unbound head variables, no P_ rule) as errors",
     )
 
 
 def run(args: argparse.Namespace) -> int:
     """Load, reason, print; 2 on a theory or fact error."""
     from reasoner import Options, TheoryError, load_theory, parse_literal
+    from reasoner.loader import serving_problems
 
     try:
         theory = load_theory([args.theory, *args.more], strict=args.strict)
@@ -55,11 +58,15 @@ def run(args: argparse.Namespace) -> int:
             parse_literal(p, allow_variables=True)
         for e in args.explain:
             parse_literal(e)
+        # a theory the reasoner service would refuse: a warning here, an error with --strict
+        problems = serving_problems(theory, "error" if args.strict else "warning")
+        if args.strict and problems:
+            raise TheoryError(problems)
     except TheoryError as err:
         for d in err.diagnostics:
             print(str(d), file=sys.stderr)
         return 2
-    for w in theory.warnings:
+    for w in [*theory.warnings, *problems]:
         print(w.format(), file=sys.stderr)
     options = Options(
         ambiguity=args.ambiguity,

@@ -158,3 +158,23 @@ def test_non_utf8_theory_is_a_diagnostic_at_the_bad_byte_exit_2(tmp_path):
     lines = p.stderr.splitlines()
     assert lines[0].startswith(f"{bad}:2:13: not UTF-8 text: byte 0xe9")
     assert lines[1] == f"{main}:2:10: cannot read '{bad}': not UTF-8 text"
+
+
+def test_a_theory_without_primitive_rules_warns_and_strict_refuses(tmp_path):
+    """O5: what the service refuses to serve (no rule concluding a P_ literal) is flagged here."""
+    message = (
+        "1:1: {}: no rule concludes a motion primitive (P_...): "
+        "a served theory must be able to decide motion"
+    )
+    for text in ["", "# emptied\n", "r1: a => -P_stop\nr2: a ~> P_go\nr3: a => Q_x\n"]:
+        t = tmp_path / "t.dfl"
+        t.write_text(text)
+        p = kbs("reason", str(t), "--fact", "a", "--json")
+        assert p.returncode == 0 and json.loads(p.stdout)["perform"] == []
+        assert p.stderr.splitlines() == [f"{t}:" + message.format("warning")]
+        s = kbs("reason", str(t), "--strict")
+        assert s.returncode == 2 and s.stdout == ""
+        assert s.stderr.splitlines() == [f"{t}:" + message.format("error").replace(" error:", "")]
+    t.write_text("r1: a => P_go\n")
+    p = kbs("reason", str(t), "--strict", "--fact", "a", "--json")
+    assert p.returncode == 0 and p.stderr == "" and json.loads(p.stdout)["perform"] == ["go"]

@@ -192,3 +192,36 @@ def test_a_file_that_is_not_utf8_is_a_rejection_like_any_other(tmp_path: Path) -
     bad = lib.swap_source("pour", "r1: => P_a\nr2: => P_b\udcff\n")
     assert not bad.ok and bad.diagnostics[0].startswith(f"{folder / 'pour.dfl'}:2:11: not valid")
     assert lib.get("pour").version == good["pour"].version
+
+
+NO_PRIMITIVE = (
+    "1:1: no rule concludes a motion primitive (P_...): "
+    "a served theory must be able to decide motion"
+)
+
+
+def test_a_theory_that_cannot_conclude_a_primitive_is_refused(tmp_path: Path) -> None:
+    """O5: an emptied pour.dfl was swapped in as a 0-rule theory; it is refused at load and swap."""
+    folder = copy_theories(tmp_path, ("pour",))
+    (folder / "empty.dfl").write_text("")
+    (folder / "nomotion.dfl").write_text("r1: a => Q_x\nr2: a ~> P_go\nr3: a => -P_stop\n")
+    lib, events = _library(folder)
+    lib.load_all()
+    for name in ("empty", "nomotion"):
+        e = lib.get(name)
+        assert e.status == "error" and e.theory is None
+        assert e.error == f"{folder / name}.dfl:{NO_PRIMITIVE}"
+    good = lib.get("pour")
+    assert good.status == "ok"
+    (folder / "pour.dfl").write_text("")
+    out = lib.reload_file(folder / "pour.dfl")
+    assert not out.ok and out.diagnostics == [f"{folder / 'pour.dfl'}:{NO_PRIMITIVE}"]
+    now = lib.get("pour")
+    assert now.status == "error" and now.theory is good.theory and now.version == good.version
+    assert events[-1].name == "pour" and events[-1].kind == "rejected"
+    assert events[-1].version == good.version
+    facts, perform = situation(0)
+    assert now.theory.reason(facts).perform == perform
+    remote = lib.swap_source("pour", "r1: a => b\n")
+    assert not remote.ok and remote.diagnostics == [f"{folder / 'pour.dfl'}:{NO_PRIMITIVE}"]
+    assert lib.get("pour").version == good.version

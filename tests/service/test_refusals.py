@@ -65,3 +65,17 @@ def test_binary_over_a_served_file_is_refused(start_reasoner, tmp_path: Path) ->
     """O6: a binary overwrite logged a traceback, published nothing, and stayed ``ok``."""
     r = start_reasoner(copy_theories(tmp_path / "th", ("pour",)))
     _refused_while_served(r, b"\x89PNG\r\n\x1a\n\x00\x00\xff", "not UTF-8 text: byte 0x89")
+
+
+def test_a_theory_without_primitives_is_refused_at_start_and_swap(
+    start_reasoner, tmp_path: Path
+) -> None:
+    """O5: an emptied pour.dfl was swapped in with 0 rules; now refused, the old version serves."""
+    folder = copy_theories(tmp_path / "th", ("pour",))
+    (folder / "empty.dfl").write_text("")
+    r = start_reasoner(folder)
+    infos = _theories(r)
+    assert infos["empty"]["status"] == "error" and infos["empty"]["version"] is None
+    assert infos["empty"]["error"].startswith(f"{folder / 'empty.dfl'}:1:1: no rule concludes")
+    assert infos["pour"]["status"] == "ok"
+    _refused_while_served(r, b"", "no rule concludes a motion primitive (P_...)")
