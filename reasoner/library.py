@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import re
+import statistics
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -41,6 +42,11 @@ log = logging.getLogger("kbs.reasoner.library")
 VERSION_CHARS = 12
 #: Largest theory file read from disk (bytes), so a stray huge file cannot eat the memory.
 MAX_FILE = 8 * 1024 * 1024
+#: The period of the control loop's reasoner (ms, 10 Hz): a theory slower than this on its own
+#: situations loads with a warning (``kbs reasoner --period-ms``).
+PERIOD_MS = 100.0
+#: Timed runs of each situation; their median CPU time is the situation's cycle time.
+CYCLE_REPS = 3
 #: An ``@include "path"`` line (the path is group 2).
 _INCLUDE = re.compile(r'^(\s*@include\s+)"([^"]*)"')
 
@@ -114,9 +120,11 @@ class Library:
         folder: str | Path,
         on_event: Callable[[TheoryEvent], None] | None = None,
         strict: bool = False,
+        period_ms: float = PERIOD_MS,
     ) -> None:
         self.folder = Path(folder)
         self.strict = strict
+        self.period_ms = period_ms
         self.on_event = on_event or (lambda ev: None)
         self._entries: dict[str, Entry] = {}
         self._write = threading.Lock()  # serialises loads and swaps (never held by inferences)
@@ -293,8 +301,14 @@ class Library:
         parts += [(Path(f).name, _read_bytes(Path(f))) for f in files[1:]]
         version = content_version(parts)
         parse_ms = (time.perf_counter() - t0) * 1e3
+        cur = self._entries.get(name)
+        if cur is not None and cur.version == version and cur.status == "ok":
+            return Outcome(name, True, version)  # a re-check of the same text: nothing to do
         for w in theory.warnings:
             log.warning("%s: %s", name, w.format())
+        slow = self._cycle_warning(name, theory, filename)
+        if slow:
+            log.warning("%s", slow)
         with self._write:
             cur = self._entries.get(name)
             if cur is not None and cur.version == version and cur.status == "ok":
@@ -305,6 +319,7 @@ class Library:
                 version=version,
                 status="ok",
                 error=None,
+                diagnostics=(slow,) if slow else (),
                 rules=theory.rule_count,
                 loaded_at=time.time(),
                 files=files,
@@ -323,8 +338,49 @@ class Library:
             parse_ms,
             f", was {previous}" if previous else "",
         )
-        self._emit(name, kind, version, previous, [])
-        return Outcome(name, True, version, changed=True)
+        self._emit(name, kind, version, previous, [slow] if slow else [])
+        return Outcome(name, True, version, [slow] if slow else [], changed=True)
+
+    def _cycle_warning(self, name: str, theory: Any, filename: str) -> str | None:
+        """A warning when ``theory`` is slower than the period on its situation file, else None.
+
+        The situation file is ``tests/NAME.toml`` beside the theory (a missing one: no timing).
+        Each situation is reasoned on ``CYCLE_REPS`` times with the control loop's options; its
+        cycle time is the median CPU time of this thread (other threads' work does not count).
+        The first situation over the period stops the timing: the figure is that situation's.
+        """
+        from reasoner import TheoryError
+        from reasoner.situations import SituationFileError, situation_facts
+
+        suite = Path(filename).parent / "tests" / f"{name}.toml"
+        if not suite.is_file():
+            return None
+        try:
+            situations = situation_facts(suite)
+        except SituationFileError as exc:
+            log.warning("%s: situations not timed: %s", name, exc)
+            return None
+        worst = 0.0
+        for _, facts in situations:
+            times = []
+            for _ in range(CYCLE_REPS):
+                c0 = time.thread_time()
+                try:
+                    theory.reason(facts)
+                except (TheoryError, RecursionError):
+                    break  # facts this theory cannot take: its situation tests report them
+                times.append(time.thread_time() - c0)
+            if times:
+                worst = max(worst, statistics.median(times) * 1e3)
+            if worst > self.period_ms:
+                break
+        if worst <= self.period_ms:
+            return None
+        figure = f"{worst:.0f}" if worst >= 10 else f"{worst:.2g}"
+        return (
+            f"{filename}:1:1: warning: theory {name}: {figure} ms a cycle on its situations, "
+            f"slower than the {self.period_ms:g} ms period"
+        )
 
     def _reject(
         self, name: str, diagnostics: list[str], origin: str, recheck: bool = False

@@ -77,6 +77,7 @@ class ServiceOptions:
     workers: int = 2
     backlog: int = 256
     watch: bool = True
+    period_ms: float = 100.0  # a theory slower than this on its situations loads with a warning
 
 
 # ------------------------------------------------------------------------------------------------
@@ -164,7 +165,9 @@ class ReasonerService:
         self.session = session
         self.opts = options
         self.events: queue.Queue[TheoryEvent] = queue.Queue()
-        self.library = Library(options.theories, on_event=self.events.put)
+        self.library = Library(
+            options.theories, on_event=self.events.put, period_ms=options.period_ms
+        )
         self.handlers = Handlers(self.library, options.remote_swap)
         self.stats: collections.Counter[str] = collections.Counter()
         self._work: queue.Queue[tuple[Callable[[], None], Any] | None] = queue.Queue(

@@ -43,6 +43,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--workers", type=int, default=2, help="threads answering inference queries (default 2)"
     )
+    parser.add_argument(
+        "--period-ms",
+        type=float,
+        default=100.0,
+        help="the control period (default 100, 10 Hz): a theory slower than this on its own "
+        "situations (DIR/tests/NAME.toml) loads with a warning",
+    )
     add_toggle(parser, "--watch", "watch DIR for changed files (--no-watch: load them once)")
 
 
@@ -72,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         remote_swap=args.remote_swap == "on",
         workers=max(1, args.workers),
         watch=args.watch,
+        period_ms=args.period_ms,
     )
     with contextlib.ExitStack() as stack:
         try:

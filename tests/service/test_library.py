@@ -225,3 +225,60 @@ def test_a_theory_that_cannot_conclude_a_primitive_is_refused(tmp_path: Path) ->
     remote = lib.swap_source("pour", "r1: a => b\n")
     assert not remote.ok and remote.diagnostics == [f"{folder / 'pour.dfl'}:{NO_PRIMITIVE}"]
     assert lib.get("pour").version == good.version
+
+
+SLOW = re.compile(
+    r"^(\S+pour\.dfl):1:1: warning: theory pour: ([\d.]+) ms a cycle on its situations, "
+    r"slower than the ([\d.e+-]+) ms period$"
+)
+
+
+def _with_situations(folder: Path, extra: str = "") -> Path:
+    """pour.dfl (plus ``extra``) and a copy of its situation file beside it, in tests/."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "pour.dfl").write_text((THEORIES / "pour.dfl").read_text() + extra)
+    (folder / "tests").mkdir(exist_ok=True)
+    (folder / "tests" / "pour.toml").write_bytes((THEORIES / "tests" / "pour.toml").read_bytes())
+    return folder
+
+
+def test_a_theory_slower_than_the_period_on_its_situations_loads_with_a_warning(
+    tmp_path: Path, caplog
+) -> None:
+    """Issue 19 part 4: the cycle time on the theory's own situations, against the period.
+
+    The periods are extreme (1 us, 1e9 ms) so that no machine, however busy, flips the result.
+    """
+    chain = "\nc0: => q0\n" + "".join(f"c{i}: q{i - 1} => q{i}\n" for i in range(1, 40_000))
+    slow = _with_situations(tmp_path / "slow", chain)
+    events: list[TheoryEvent] = []
+    lib = Library(slow, on_event=events.append, period_ms=0.001)
+    with caplog.at_level("WARNING", logger="kbs.reasoner.library"):
+        (out,) = lib.load_all()
+    e = lib.get("pour")
+    assert out.ok and e.status == "ok" and e.rules > 40_000  # still loaded and served
+    (warning,) = e.diagnostics
+    m = SLOW.match(warning)
+    assert m and m.group(1) == str(slow / "pour.dfl") and m.group(3) == "0.001"
+    assert float(m.group(2)) > 0.001
+    assert out.diagnostics == [warning] and events[-1].kind == "loaded"
+    assert events[-1].diagnostics == [warning] and warning in caplog.text
+    facts, perform = situation(0)
+    assert e.theory.reason(facts).perform == perform
+    # at a swap too; and with a period no cycle reaches, no warning
+    fast = _with_situations(tmp_path / "fast")
+    lib = Library(fast, on_event=events.append, period_ms=0.001)
+    lib.load_all()
+    (fast / "pour.dfl").write_text((fast / "pour.dfl").read_text() + "\nx1: SourceRole(?s) => x\n")
+    out = lib.reload_file(fast / "pour.dfl")
+    assert events[-1].kind == "swapped" and SLOW.match(events[-1].diagnostics[0])
+    assert out.ok and SLOW.match(lib.get("pour").diagnostics[0])
+    lib = Library(fast, on_event=events.append, period_ms=1e9)
+    (out,) = lib.load_all()
+    assert out.ok and out.diagnostics == [] and lib.get("pour").diagnostics == ()
+    assert events[-1].kind == "loaded" and events[-1].diagnostics == []
+    # without a situation file beside it a theory is not timed
+    (fast / "tests" / "pour.toml").unlink()
+    lib = Library(fast, period_ms=0.001)
+    (out,) = lib.load_all()
+    assert out.ok and out.diagnostics == []

@@ -79,3 +79,13 @@ def test_a_theory_without_primitives_is_refused_at_start_and_swap(
     assert infos["empty"]["error"].startswith(f"{folder / 'empty.dfl'}:1:1: no rule concludes")
     assert infos["pour"]["status"] == "ok"
     _refused_while_served(r, b"", "no rule concludes a motion primitive (P_...)")
+
+
+def test_period_ms_sets_the_cycle_time_warning(start_reasoner, tmp_path: Path) -> None:
+    """Issue 19 part 4: ``kbs reasoner --period-ms`` is the figure a theory's cycle is held to."""
+    folder = copy_theories(tmp_path / "th", ("pour",))
+    (folder / "tests").mkdir()
+    (folder / "tests" / "pour.toml").write_bytes((REPO / "theories/tests/pour.toml").read_bytes())
+    r = start_reasoner(folder, "--period-ms", "0.001")
+    wait_for(lambda: "a cycle on its situations, slower than the 0.001 ms period" in r.log())
+    assert "theory pour: " in r.log() and _theories(r)["pour"]["status"] == "ok"
