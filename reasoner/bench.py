@@ -202,18 +202,6 @@ def run_family(family: str, size: int, workdir: Path, ambiguity: str = "blocking
 
 # ---- control cycle -----------------------------------------------------------------------------
 
-OBJECTS = (
-    "cup",
-    "bowl",
-    "pot",
-    "glass",
-    "bottle",
-    "particles",
-    "ball",
-    "board",
-    "cubes",
-    "gripper",
-)
 DIRECTIONS = (
     ("leftOf", "moveLeft"),
     ("rightOf", "moveRight"),

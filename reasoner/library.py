@@ -91,7 +91,6 @@ class Outcome:
     ok: bool
     version: str | None
     diagnostics: list[str] = field(default_factory=list)
-    changed: bool = False
 
 
 def content_version(parts: Iterable[tuple[str, bytes]]) -> str:
@@ -236,7 +235,7 @@ class Library:
             del self._entries[name]
         log.info("unloaded %s (version %s): %s was deleted", name, cur.version, path)
         self._emit(name, "unloaded", None, cur.version, [])
-        return Outcome(name, False, None, changed=True)
+        return Outcome(name, False, None)
 
     def stale(self) -> tuple[list[Path], list[Path]]:
         """Files changed since they were read: (theory files to reload, files gone to unload).
@@ -339,7 +338,7 @@ class Library:
             f", was {previous}" if previous else "",
         )
         self._emit(name, kind, version, previous, [slow] if slow else [])
-        return Outcome(name, True, version, [slow] if slow else [], changed=True)
+        return Outcome(name, True, version, [slow] if slow else [])
 
     def _cycle_warning(self, name: str, theory: Any, filename: str) -> str | None:
         """A warning when ``theory`` is slower than the period on its situation file, else None.
@@ -425,7 +424,7 @@ class Library:
             "; ".join(diagnostics[:5]),
         )
         self._emit(name, "rejected", version, version, diagnostics)
-        return Outcome(name, False, version, diagnostics, changed=True)
+        return Outcome(name, False, version, diagnostics)
 
     def _emit(
         self, name: str, kind: str, version: str | None, previous: str | None, diags: list[str]

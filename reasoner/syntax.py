@@ -126,9 +126,6 @@ class Literal:
     def variables(self) -> tuple[str, ...]:
         return tuple(a for a in self.args if a.startswith("?"))
 
-    def complement(self) -> Literal:
-        return Literal(self.pred, self.args, not self.neg)
-
 
 def literal_from_canonical(text: str) -> Literal:
     """Split a canonical literal text (no spaces, as produced by this module) back into parts."""
@@ -165,7 +162,6 @@ class RuleRecord:
     body: tuple[Literal, ...]
     file: str
     line: int
-    written_label: str | None = None  # the label before a duplicate was renamed
 
     def __str__(self) -> str:
         lab = f"{self.label}: " if self.label else ""
@@ -451,7 +447,7 @@ class _FileReader:
                 bound = {a for b in body_l for a in b.args if a[0] == "?"}
                 if all(a in bound for a in head_l.args if a[0] == "?"):
                     res.templates.append(
-                        RuleRecord(label, ARROWS[arrow], head_l, body_l, filename, lineno, label)
+                        RuleRecord(label, ARROWS[arrow], head_l, body_l, filename, lineno)
                     )
                     continue
             m = _SUP_RE.match(line) if m is None else None
@@ -575,9 +571,7 @@ class _FileReader:
                     self.res.skipped_labels.add(label)
                 continue
             if head_vars or any(b.variables for b in body_lits):
-                self.res.templates.append(
-                    RuleRecord(lab, kind, head, body_lits, filename, lineno, written_label=label)
-                )
+                self.res.templates.append(RuleRecord(lab, kind, head, body_lits, filename, lineno))
             else:
                 self.res.ground.append(
                     (lab, kind, str(head), tuple(str(b) for b in body_lits), file_index, lineno)

@@ -39,7 +39,6 @@ class FolderWatcher:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="theory-watch", daemon=True)
         self._armed = threading.Event()
-        self.batches = 0  # batches handled (for tests and stats)
 
     def start(self, timeout: float = 2.0) -> bool:
         """Start watching; wait until inotify watches the folder, then catch up on changes made
@@ -114,7 +113,6 @@ class FolderWatcher:
                 if name not in to_load:
                     to_load[name] = lib.path_of(name)
                     rechecks.add(name)
-        self.batches += 1
         if deleted:
             time.sleep(SETTLE_S)
         for path in deleted:
