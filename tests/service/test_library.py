@@ -282,3 +282,19 @@ def test_a_theory_slower_than_the_period_on_its_situations_loads_with_a_warning(
     lib = Library(fast, period_ms=0.001)
     (out,) = lib.load_all()
     assert out.ok and out.diagnostics == []
+
+
+def test_a_remote_source_that_is_not_utf8_never_reaches_the_library(tmp_path: Path) -> None:
+    """O6, remote side: the wire's strings are strict UTF-8, so such a swap is a protocol error."""
+    from protocol import ErrorReply, SwapRequest
+    from reasoner.service_handlers import Handlers
+
+    folder = copy_theories(tmp_path, ("pour",))
+    lib, events = _library(folder)
+    lib.load_all()
+    v0 = lib.get("pour").version
+    head = SwapRequest(source="").encode()[:-1]  # drop the empty string, the last field
+    bad = head + b"\xa4P_\xff\n"  # a 4-byte msgpack str whose bytes are not UTF-8
+    reply = Handlers(lib).swap("pour", bad)
+    assert isinstance(reply, ErrorReply) and reply.code == "not_msgpack"
+    assert "utf-8" in reply.message and lib.get("pour").version == v0 and len(events) == 1
