@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import re
+import statistics
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -33,6 +34,7 @@ from typing import Any
 
 from protocol import TheoryEvent, TheoryInfo
 from protocol.keys import BadName, check_name
+from reasoner.syntax import TheoryError, check_text, decode_utf8
 
 log = logging.getLogger("kbs.reasoner.library")
 
@@ -40,6 +42,11 @@ log = logging.getLogger("kbs.reasoner.library")
 VERSION_CHARS = 12
 #: Largest theory file read from disk (bytes), so a stray huge file cannot eat the memory.
 MAX_FILE = 8 * 1024 * 1024
+#: The period of the control loop's reasoner (ms, 10 Hz): a theory slower than this on its own
+#: situations loads with a warning (``kbs reasoner --period-ms``).
+PERIOD_MS = 100.0
+#: Timed runs of each situation; their median CPU time is the situation's cycle time.
+CYCLE_REPS = 3
 #: An ``@include "path"`` line (the path is group 2).
 _INCLUDE = re.compile(r'^(\s*@include\s+)"([^"]*)"')
 
@@ -84,7 +91,6 @@ class Outcome:
     ok: bool
     version: str | None
     diagnostics: list[str] = field(default_factory=list)
-    changed: bool = False
 
 
 def content_version(parts: Iterable[tuple[str, bytes]]) -> str:
@@ -113,9 +119,11 @@ class Library:
         folder: str | Path,
         on_event: Callable[[TheoryEvent], None] | None = None,
         strict: bool = False,
+        period_ms: float = PERIOD_MS,
     ) -> None:
         self.folder = Path(folder)
         self.strict = strict
+        self.period_ms = period_ms
         self.on_event = on_event or (lambda ev: None)
         self._entries: dict[str, Entry] = {}
         self._write = threading.Lock()  # serialises loads and swaps (never held by inferences)
@@ -171,9 +179,9 @@ class Library:
         if len(raw) > MAX_FILE:
             return self._reject(name, [f"{path}:1:1: file above {MAX_FILE} bytes"], "file", recheck)
         try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            return self._reject(name, [f"{path}:1:1: not UTF-8 text: {exc}"], "file", recheck)
+            text = decode_utf8(raw, str(path))
+        except TheoryError as err:
+            return self._reject(name, [str(d) for d in err.diagnostics], "file", recheck)
         return self._install(name, text, str(path), "file", recheck)
 
     def swap_source(self, name: str, source: str) -> Outcome:
@@ -184,6 +192,10 @@ class Library:
         """
         check_name(name, "theory name")
         filename = str(self.path_of(name))
+        try:
+            check_text(source, filename)
+        except TheoryError as err:
+            return self._reject(name, [str(d) for d in err.diagnostics], "remote")
         outside = self._outside_includes(source, filename)
         if outside:
             return self._reject(name, outside, "remote")
@@ -223,7 +235,7 @@ class Library:
             del self._entries[name]
         log.info("unloaded %s (version %s): %s was deleted", name, cur.version, path)
         self._emit(name, "unloaded", None, cur.version, [])
-        return Outcome(name, False, None, changed=True)
+        return Outcome(name, False, None)
 
     def stale(self) -> tuple[list[Path], list[Path]]:
         """Files changed since they were read: (theory files to reload, files gone to unload).
@@ -277,14 +289,25 @@ class Library:
         except RecursionError:
             diags = [f"{filename}:1:1: theory nested too deeply"]
             return self._reject(name, diags, origin, recheck)
+        from reasoner.loader import serving_problems
+
+        refused = serving_problems(theory)
+        if refused:
+            return self._reject(name, [str(d) for d in refused], origin, recheck)
         files = tuple(theory.files)
         stamps = tuple((f, *_stamp(Path(f))) for f in (files if origin == "file" else files[1:]))
         parts = [(Path(files[0]).name, text.encode("utf-8"))]
         parts += [(Path(f).name, _read_bytes(Path(f))) for f in files[1:]]
         version = content_version(parts)
         parse_ms = (time.perf_counter() - t0) * 1e3
+        cur = self._entries.get(name)
+        if cur is not None and cur.version == version and cur.status == "ok":
+            return Outcome(name, True, version)  # a re-check of the same text: nothing to do
         for w in theory.warnings:
             log.warning("%s: %s", name, w.format())
+        slow = self._cycle_warning(name, theory, filename)
+        if slow:
+            log.warning("%s", slow)
         with self._write:
             cur = self._entries.get(name)
             if cur is not None and cur.version == version and cur.status == "ok":
@@ -295,6 +318,7 @@ class Library:
                 version=version,
                 status="ok",
                 error=None,
+                diagnostics=(slow,) if slow else (),
                 rules=theory.rule_count,
                 loaded_at=time.time(),
                 files=files,
@@ -313,8 +337,49 @@ class Library:
             parse_ms,
             f", was {previous}" if previous else "",
         )
-        self._emit(name, kind, version, previous, [])
-        return Outcome(name, True, version, changed=True)
+        self._emit(name, kind, version, previous, [slow] if slow else [])
+        return Outcome(name, True, version, [slow] if slow else [])
+
+    def _cycle_warning(self, name: str, theory: Any, filename: str) -> str | None:
+        """A warning when ``theory`` is slower than the period on its situation file, else None.
+
+        The situation file is ``tests/NAME.toml`` beside the theory (a missing one: no timing).
+        Each situation is reasoned on ``CYCLE_REPS`` times with the control loop's options; its
+        cycle time is the median CPU time of this thread (other threads' work does not count).
+        The first situation over the period stops the timing: the figure is that situation's.
+        """
+        from reasoner import TheoryError
+        from reasoner.situations import SituationFileError, situation_facts
+
+        suite = Path(filename).parent / "tests" / f"{name}.toml"
+        if not suite.is_file():
+            return None
+        try:
+            situations = situation_facts(suite)
+        except SituationFileError as exc:
+            log.warning("%s: situations not timed: %s", name, exc)
+            return None
+        worst = 0.0
+        for _, facts in situations:
+            times = []
+            for _ in range(CYCLE_REPS):
+                c0 = time.thread_time()
+                try:
+                    theory.reason(facts)
+                except (TheoryError, RecursionError):
+                    break  # facts this theory cannot take: its situation tests report them
+                times.append(time.thread_time() - c0)
+            if times:
+                worst = max(worst, statistics.median(times) * 1e3)
+            if worst > self.period_ms:
+                break
+        if worst <= self.period_ms:
+            return None
+        figure = f"{worst:.0f}" if worst >= 10 else f"{worst:.2g}"
+        return (
+            f"{filename}:1:1: warning: theory {name}: {figure} ms a cycle on its situations, "
+            f"slower than the {self.period_ms:g} ms period"
+        )
 
     def _reject(
         self, name: str, diagnostics: list[str], origin: str, recheck: bool = False
@@ -359,7 +424,7 @@ class Library:
             "; ".join(diagnostics[:5]),
         )
         self._emit(name, "rejected", version, version, diagnostics)
-        return Outcome(name, False, version, diagnostics, changed=True)
+        return Outcome(name, False, version, diagnostics)
 
     def _emit(
         self, name: str, kind: str, version: str | None, previous: str | None, diags: list[str]

@@ -67,6 +67,41 @@ class TheoryError(ValueError):
         super().__init__("\n".join(str(d) for d in self.diagnostics))
 
 
+def decode_utf8(raw: bytes, filename: str) -> str:
+    """The text of a theory file's bytes; TheoryError at the first byte that is not UTF-8.
+
+    The diagnostic names the line and column (in characters, from 1) where the bad byte sits and
+    the byte itself, so a binary file or one saved in Latin-1 is a place to fix, not a traceback.
+    """
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        start = exc.start
+    line = raw.count(b"\n", 0, start) + 1
+    line_start = raw.rfind(b"\n", 0, start) + 1
+    col = len(raw[line_start:start].decode("utf-8", "replace")) + 1
+    msg = f"not UTF-8 text: byte 0x{raw[start]:02x} cannot be decoded (save the file as UTF-8)"
+    raise TheoryError([Diagnostic(filename, line, col, msg)])
+
+
+def check_text(text: str, filename: str) -> None:
+    """TheoryError at the first character of ``text`` that UTF-8 cannot encode (a lone surrogate).
+
+    Only a text handed in from Python can hold one (the wire decodes strict UTF-8); it would
+    otherwise fail later, when the library hashes the text into its version.
+    """
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        start = exc.start
+    else:
+        return
+    line = text.count("\n", 0, start) + 1
+    col = start - (text.rfind("\n", 0, start) + 1) + 1
+    msg = f"not valid text: U+{ord(text[start]):04X} cannot be encoded as UTF-8"
+    raise TheoryError([Diagnostic(filename, line, col, msg)])
+
+
 @dataclass(frozen=True)
 class Literal:
     """A literal: ``neg`` + predicate + arguments (variables start with ``?``).
@@ -91,9 +126,6 @@ class Literal:
     def variables(self) -> tuple[str, ...]:
         return tuple(a for a in self.args if a.startswith("?"))
 
-    def complement(self) -> Literal:
-        return Literal(self.pred, self.args, not self.neg)
-
 
 def literal_from_canonical(text: str) -> Literal:
     """Split a canonical literal text (no spaces, as produced by this module) back into parts."""
@@ -111,9 +143,18 @@ def complement_text(text: str) -> str:
     return text[1:] if text.startswith("-") else "-" + text
 
 
+#: A ground rule (no variables) as written, its literals as canonical texts: the tuple
+#: (label, kind, head, body, file_index, line), file_index into ParsedTheory.files. Readers unpack
+#: it with these names or index it with the constants below. A plain tuple and not a NamedTuple:
+#: a tuple subclass costs ~0.1 us more a rule to build and misses CPython's fast paths for tuples
+#: when read, +2-3% instructions to load and reason on chain(1e5) (BENCHMARKS.md, reasoner).
+GroundRule = tuple[str | None, int, str, tuple[str, ...], int, int]
+LABEL, KIND, HEAD, BODY, FILE_INDEX, LINE = range(6)
+
+
 @dataclass
 class RuleRecord:
-    """A rule as written. ``head``/``body`` are Literals; for ground rules also canonical texts."""
+    """A rule with variables (a template) as written; ``head``/``body`` are Literals."""
 
     label: str | None
     kind: int
@@ -121,7 +162,6 @@ class RuleRecord:
     body: tuple[Literal, ...]
     file: str
     line: int
-    written_label: str | None = None  # the label before a duplicate was renamed
 
     def __str__(self) -> str:
         lab = f"{self.label}: " if self.label else ""
@@ -131,11 +171,9 @@ class RuleRecord:
 
 @dataclass
 class ParsedTheory:
-    """Everything read from a set of files: rules (tuples for ground ones), superiority, notes."""
+    """Everything read from a set of files: rules, superiority, notes."""
 
-    # Ground rules as (label, kind, head_text, body_texts, file_index, line): a tuple per rule keeps
-    # a 1e6-rule file cheap. Templates (rules with variables) as RuleRecord.
-    ground: list[tuple] = field(default_factory=list)
+    ground: list[GroundRule] = field(default_factory=list)
     templates: list[RuleRecord] = field(default_factory=list)
     superiority: list[tuple[str, str, int, int, int, int]] = field(default_factory=list)
     files: list[str] = field(default_factory=list)
@@ -352,9 +390,16 @@ class _FileReader:
         if resolved in self.seen:
             return  # a file included twice (not in a cycle) is read once
         try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
+            raw = path.read_bytes()
+        except OSError as exc:
             self._error_at(where, display, f"cannot read '{display}': {exc.strerror or exc}")
+            return
+        try:
+            text = decode_utf8(raw, display)
+        except TheoryError as err:
+            self.res.errors.extend(err.diagnostics)  # at the bad byte, in the included file
+            if where is not None:
+                self._error_at(where, display, f"cannot read '{display}': not UTF-8 text")
             return
         self.seen.add(resolved)
         self.stack.append(resolved)
@@ -402,7 +447,7 @@ class _FileReader:
                 bound = {a for b in body_l for a in b.args if a[0] == "?"}
                 if all(a in bound for a in head_l.args if a[0] == "?"):
                     res.templates.append(
-                        RuleRecord(label, ARROWS[arrow], head_l, body_l, filename, lineno, label)
+                        RuleRecord(label, ARROWS[arrow], head_l, body_l, filename, lineno)
                     )
                     continue
             m = _SUP_RE.match(line) if m is None else None
@@ -526,9 +571,7 @@ class _FileReader:
                     self.res.skipped_labels.add(label)
                 continue
             if head_vars or any(b.variables for b in body_lits):
-                self.res.templates.append(
-                    RuleRecord(lab, kind, head, body_lits, filename, lineno, written_label=label)
-                )
+                self.res.templates.append(RuleRecord(lab, kind, head, body_lits, filename, lineno))
             else:
                 self.res.ground.append(
                     (lab, kind, str(head), tuple(str(b) for b in body_lits), file_index, lineno)

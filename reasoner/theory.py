@@ -1,40 +1,44 @@
-"""A loaded theory (parse once) and the result of reasoning on one set of facts (many times).
+"""A loaded theory: what does not depend on the facts, parsed once, reasoned on many times.
 
-``Theory`` holds what does not depend on the facts: the rules as written, their literals interned
-to integer ids (complement = id ^ 1), the superiority pairs between ground rules, the compiled join
-plans of the templates. ``Theory.reason(facts)`` grounds the templates over the facts, runs the
-engine and returns a ``Result``: tags per literal, the ``P_`` primitives and ``Q_`` queries,
-pattern questions and explanations.
+``Theory`` holds the rules as written, their literals interned to integer ids (complement =
+id ^ 1), the superiority pairs between ground rules and the compiled join plans of the templates.
+``Theory.reason(facts)`` grounds the templates over the facts, runs the engine and returns a
+``Result`` (``reasoner/result.py``). Loading files or text into a Theory: ``reasoner/loader.py``.
 """
 
 from __future__ import annotations
 
 import gc
-import json
+import graphlib
 import time
 from array import array
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
-from pathlib import Path
+from operator import itemgetter
 
 from . import engine
-from .engine import MINUS, PLUS, Options
+from .engine import Options
 from .grounding import Grounder
+from .interning import LiteralTable
+from .result import Result, RuleInfo
 from .syntax import (
+    BODY,
     DEFEASIBLE,
+    DEFEATER,
+    FILE_INDEX,
+    HEAD,
+    KIND,
+    LABEL,
+    LINE,
     STRICT,
     Diagnostic,
+    GroundRule,
     Literal,
     ParsedTheory,
+    RuleRecord,
     TheoryError,
-    complement_text,
-    literal_from_canonical,
     parse_literal,
-    parse_sources,
 )
-
-TAG_ORDER = ("+D", "-D", "+d", "-d")
 
 
 @contextmanager
@@ -51,45 +55,6 @@ def gc_paused() -> Iterator[None]:
     finally:
         if was:
             gc.enable()
-
-
-class LiteralTable:
-    """Canonical literal text <-> integer id; a literal and its complement are ids 2k and 2k+1."""
-
-    __slots__ = ("ids", "texts")
-
-    def __init__(self) -> None:
-        self.ids: dict[str, int] = {}
-        self.texts: list[str] = []
-
-    def intern(self, text: str) -> int:
-        i = self.ids.get(text)
-        if i is not None:
-            return i
-        base = len(self.texts)
-        comp = complement_text(text)
-        if text.startswith("-"):
-            self.texts += (comp, text)
-            self.ids[comp] = base
-            self.ids[text] = base + 1
-            return base + 1
-        self.texts += (text, comp)
-        self.ids[text] = base
-        self.ids[comp] = base + 1
-        return base
-
-    def __len__(self) -> int:
-        return len(self.texts)
-
-
-@dataclass(frozen=True)
-class RuleInfo:
-    """Where a rule of the grounded theory comes from (for explanations)."""
-
-    label: str | None
-    file: str
-    line: int
-    template: bool
 
 
 class Theory:
@@ -117,9 +82,9 @@ class Theory:
                 else:
                     groups[lab] = [prev, o]
 
-        for o, g in enumerate(ground):
-            if g[0] is not None:
-                note(g[0], o)
+        for o, label in enumerate(_column(ground, LABEL)):
+            if label is not None:
+                note(label, o)
         for k, t in enumerate(templates):
             if t.label is not None:
                 note(t.label, n_g + k)
@@ -130,7 +95,7 @@ class Theory:
 
         def place(o: int) -> tuple[int, int]:
             if o < n_g:
-                return ground[o][4], ground[o][5]
+                return ground[o][FILE_INDEX], ground[o][LINE]
             t = templates[o - n_g]
             return file_idx.get(t.file, 0), t.line
 
@@ -152,7 +117,7 @@ class Theory:
                     )
                 )
                 if o < n_g:
-                    ground[o] = (new, *ground[o][1:])
+                    ground[o] = (new, *ground[o][KIND:])  # the label replaced
                 else:
                     templates[o - n_g].label = new
         # a rule written with several heads is split; its label names every part
@@ -162,7 +127,7 @@ class Theory:
 
         # -- superiority --------------------------------------------------------------------------
         sup_origin_pairs: set[tuple[int, int]] = set()
-        graph: dict[str, set[str]] = {}
+        beats: list[tuple[str, str]] = []  # label pairs a > b, as written
         for a, b, fi, line, ca, cb in parsed.superiority:
             ok = True
             for name, col in ((a, ca), (b, cb)):
@@ -179,11 +144,11 @@ class Theory:
                     )
                     ok = False
             if ok:
-                graph.setdefault(a, set()).add(b)
+                beats.append((a, b))
                 for w in members(a):
                     for lo in members(b):
                         sup_origin_pairs.add((w, lo))
-        cycle = _find_cycle(graph)
+        cycle = _cycle(beats)
         if cycle:
             where = {
                 (a, b): (self.files[fi], line, ca) for a, b, fi, line, ca, _ in parsed.superiority
@@ -206,24 +171,29 @@ class Theory:
         table = LiteralTable()
         self.table = table
         get = table.ids.get
-        intern = table.intern
+        add = table.add
         g_heads: list[int] = []
         g_bodies: list[tuple[int, ...]] = []
-        for g in ground:
-            h = get(g[2])
-            g_heads.append(intern(g[2]) if h is None else h)
-            b = g[3]
-            if b:
+        for _, _, head, body, _, _ in ground:
+            h = get(head)
+            g_heads.append(add(head) if h is None else h)
+            if body:
                 ids = []
-                for x in b:
+                for x in body:
                     i = get(x)
-                    ids.append(intern(x) if i is None else i)
+                    ids.append(add(x) if i is None else i)
                 g_bodies.append(tuple(ids))
             else:
                 g_bodies.append(())
         self.g_heads = g_heads
-        self.g_kinds = [g[1] for g in ground]
+        self.g_kinds = _column(ground, KIND)
         self.g_bodies = g_bodies
+        # what explanations need, in flat arrays: the literal texts live in the table, and a
+        # tuple per rule holding a second copy of each text would double the memory
+        self.n_ground = len(ground)
+        self.g_labels: list[str | None] = _column(ground, LABEL)
+        self.g_files = array("H", _column(ground, FILE_INDEX))
+        self.g_lines = array("I", _column(ground, LINE))
         # superiority between ground rules, complementary heads only
         self.g_sup: list[tuple[int, int]] = []
         self.t_sup: list[tuple[int, int]] = []
@@ -233,23 +203,38 @@ class Theory:
                     self.g_sup.append((w, lo))
             else:
                 self.t_sup.append((w, lo))
-        self.grounder = Grounder(templates, [(g[2], g[3]) for g in ground]) if templates else None
+        self.grounder = (
+            Grounder(templates, [(g[HEAD], g[BODY]) for g in ground]) if templates else None
+        )
         self._fact_cache: dict[str, tuple[str, tuple]] = {}
-        # keep only what explanations need, in flat arrays: the literal texts live in the table,
-        # and a tuple per rule holding a second copy of each text would double the memory
-        self.n_ground = len(ground)
-        self.g_labels: list[str | None] = [g[0] for g in ground]
-        self.g_files = array("H", [g[4] for g in ground])
-        self.g_lines = array("I", [g[5] for g in ground])
 
     @staticmethod
-    def _where(o: int, ground: list[tuple], templates: list, files: list[str]) -> tuple[str, int]:
+    def _where(
+        o: int, ground: list[GroundRule], templates: list[RuleRecord], files: list[str]
+    ) -> tuple[str, int]:
         n_g = len(ground)
         if o < n_g:
             g = ground[o]
-            return files[g[-2]], g[-1]
+            return files[g[FILE_INDEX]], g[LINE]
         t = templates[o - n_g]
         return t.file, t.line
+
+    def primitive_rules(self) -> int:
+        """How many rules can conclude a motion primitive: a positive ``P_`` head, not a defeater.
+
+        A theory with none can never decide motion, whatever the facts (the library refuses to
+        serve it); a scan of the heads, not kept, since only a load asks.
+        """
+        texts, first = self.table.texts, self.table.first_id
+        n = sum(
+            1
+            for h, k in zip(self.g_heads, self.g_kinds, strict=True)
+            if k != DEFEATER and texts[h - first].startswith("P_")
+        )
+        return n + sum(
+            1 for t in self.templates if t.kind != DEFEATER and not t.head.neg
+            and t.head.pred.startswith("P_")
+        )  # fmt: skip
 
     def rule_info(self, origin: int) -> RuleInfo:
         """Label and place of a rule as written (origin: ground index, or n_ground + template)."""
@@ -291,26 +276,17 @@ class Theory:
         # literals new in this cycle get ids after the theory's own, in a table of the cycle's
         # own: the theory is never changed by reasoning, and each cycle's arrays are sized by
         # what the cycle uses, not by every literal ever seen
-        static_ids = self.table.ids
-        n0 = len(self.table.texts)
-        extra_ids: dict[str, int] = {}
-        extra_texts: list[str] = []
+        extra = LiteralTable(first_id=len(self.table.texts))
+        static_get = self.table.ids.get
+        extra_get = extra.ids.get
+        add = extra.add
 
         def intern(text: str) -> int:
-            i = static_ids.get(text)
+            i = static_get(text)
             if i is None:
-                i = extra_ids.get(text)
+                i = extra_get(text)
                 if i is None:
-                    base = n0 + len(extra_texts)
-                    comp = complement_text(text)
-                    if text.startswith("-"):
-                        extra_texts.extend((comp, text))
-                        extra_ids[comp] = base
-                        i = extra_ids[text] = base + 1
-                    else:
-                        extra_texts.extend((text, comp))
-                        extra_ids[comp] = base + 1
-                        i = extra_ids[text] = base
+                    i = add(text)
             return i
 
         heads = list(self.g_heads)
@@ -337,7 +313,7 @@ class Theory:
         sup = self.g_sup
         if self.t_sup and inst_origin:
             sup = list(sup) + self._template_sup(heads, n_static, n_fact_end, inst_origin)
-        concl = engine.infer(n0 + len(extra_texts), heads, kinds, bodies, sup, options)
+        concl = engine.infer(extra.first_id + len(extra.texts), heads, kinds, bodies, sup, options)
         t2 = time.perf_counter()
         return Result(
             self,
@@ -347,8 +323,8 @@ class Theory:
             n_fact_end,
             inst_origin,
             {"parse_ms": self.parse_ms, "ground_ms": (t1 - t0) * 1e3, "infer_ms": (t2 - t1) * 1e3},
-            extra_ids,
-            extra_texts,
+            extra.ids,
+            extra.texts,
         )
 
     def _template_sup(self, heads, n_static, n_fact_end, inst_origin) -> list[tuple[int, int]]:
@@ -372,252 +348,27 @@ class Theory:
         return out
 
 
-def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
-    """A cycle in the label graph of the superiority relation, if there is one (iterative DFS)."""
-    color: dict[str, int] = {}
-    for root in graph:
-        if root in color:
-            continue
-        stack = [(root, iter(graph.get(root, ())))]
-        path = [root]
-        color[root] = 1
-        while stack:
-            node, it = stack[-1]
-            nxt = next(it, None)
-            if nxt is None:
-                stack.pop()
-                path.pop()
-                color[node] = 2
-                continue
-            c = color.get(nxt, 0)
-            if c == 1:
-                return path[path.index(nxt) :] + [nxt]
-            if c == 0:
-                color[nxt] = 1
-                path.append(nxt)
-                stack.append((nxt, iter(graph.get(nxt, ()))))
+def _column(rules: list[GroundRule], field: int) -> list:
+    """One field of every ground rule (``map(itemgetter)`` loops in C, a comprehension does not)."""
+    return list(map(itemgetter(field), rules))
+
+
+def _cycle(beats: list[tuple[str, str]]) -> list[str] | None:
+    """A cycle of the superiority relation, ``[a, b, a]`` for ``a > b, b > a``; None if acyclic.
+
+    Only a label both above and below another can be on a cycle; when none is (the usual case,
+    teams of rules included) nothing is searched. Otherwise graphlib searches from the first label
+    written, each winner before its losers, so the cycle reported is the first one written.
+    """
+    above = {a for a, _ in beats}
+    if not any(b in above for _, b in beats):
+        return None
+    order: graphlib.TopologicalSorter[str] = graphlib.TopologicalSorter()
+    for a, b in beats:
+        order.add(a)
+        order.add(b, a)  # a before b, so a cycle reads a > b > ... > a
+    try:
+        order.prepare()
+    except graphlib.CycleError as err:
+        return list(err.args[1])
     return None
-
-
-@dataclass(frozen=True)
-class Answer:
-    """One ground literal matching a pattern query."""
-
-    literal: str
-    bindings: dict[str, str]
-    tags: frozenset[str]
-
-    def to_json(self) -> dict:
-        return {
-            "literal": self.literal,
-            "bindings": dict(self.bindings),
-            "tags": [t for t in TAG_ORDER if t in self.tags],
-        }
-
-
-@dataclass
-class Result:
-    """Tagged conclusions of one ``Theory.reason`` call."""
-
-    theory: Theory
-    concl: engine.Conclusions
-    options: Options
-    n_static: int
-    n_fact_end: int
-    inst_origin: list[int]
-    timings: dict[str, float]
-    extra_ids: dict[str, int] = field(default_factory=dict, repr=False)
-    extra_texts: list[str] = field(default_factory=list, repr=False)
-    _used: list[int] | None = field(default=None, repr=False)
-    _texts: list[str] | None = field(default=None, repr=False)
-
-    @property
-    def texts(self) -> list[str]:
-        """Canonical text of every literal id of this result."""
-        if self._texts is None:
-            static = self.theory.table.texts
-            self._texts = static + self.extra_texts if self.extra_texts else static
-        return self._texts
-
-    # -- literal universe ----------------------------------------------------------------------
-
-    def literal_ids(self) -> list[int]:
-        """Every literal of the grounded theory and its complement (ids, ascending)."""
-        if self._used is None:
-            n = len(self.concl.D)
-            mark = bytearray(n)
-            for h in self.concl.heads:
-                mark[h & ~1] = 1
-            for b in self.concl.bodies:
-                for a in b:
-                    mark[a & ~1] = 1
-            ids = [i for i in range(0, n, 2) if mark[i]]
-            self._used = [x for i in ids for x in (i, i + 1)]
-        return self._used
-
-    def _id(self, literal: str | Literal) -> int | None:
-        text = literal if isinstance(literal, str) else str(literal)
-        ids, extra = self.theory.table.ids, self.extra_ids
-        i = ids.get(text, extra.get(text))
-        if i is None:
-            canon = str(parse_literal(text))
-            i = ids.get(canon, extra.get(canon))
-        if i is None or i >= len(self.concl.D):
-            return None
-        return i
-
-    def tags_of(self, i: int) -> set[str]:
-        c = self.concl
-        out = set()
-        if c.D[i] == PLUS:
-            out.add("+D")
-        elif c.D[i] == MINUS:
-            out.add("-D")
-        if c.d[i] == PLUS:
-            out.add("+d")
-        elif c.d[i] == MINUS:
-            out.add("-d")
-        return out
-
-    def tags(self, literal: str | Literal) -> set[str]:
-        """Subset of {"+D", "-D", "+d", "-d"}; empty for a literal not in the grounded theory."""
-        i = self._id(literal)
-        if i is None or i not in self._used_set():
-            return set()
-        return self.tags_of(i)
-
-    def _used_set(self) -> set[int]:
-        if not hasattr(self, "_uset"):
-            self._uset = set(self.literal_ids())
-        return self._uset
-
-    # -- the decision --------------------------------------------------------------------------
-
-    def _prefixed(self, prefix: str) -> list[str]:
-        texts = self.texts
-        d = self.concl.d
-        n = len(prefix)
-        return sorted(
-            texts[i][n:] for i in self.literal_ids() if d[i] == PLUS and texts[i].startswith(prefix)
-        )
-
-    @property
-    def perform(self) -> list[str]:
-        """The +d ``P_`` literals (motion primitives), prefix stripped, sorted."""
-        return self._prefixed("P_")
-
-    @property
-    def query(self) -> list[str]:
-        """The +d ``Q_`` literals (perception queries), prefix stripped, sorted."""
-        return self._prefixed("Q_")
-
-    def to_json(self, asks: Iterable[str] = ()) -> dict:
-        """The object ``kbs reason --json`` prints (``answers`` only when patterns are asked)."""
-        texts = self.texts
-        c = self.concl
-        ids = self.literal_ids()
-        D, d = c.D, c.d
-        out = {
-            "+D": sorted([texts[i] for i in ids if D[i] == PLUS]),
-            "-D": sorted([texts[i] for i in ids if D[i] == MINUS]),
-            "+d": sorted([texts[i] for i in ids if d[i] == PLUS]),
-            "-d": sorted([texts[i] for i in ids if d[i] == MINUS]),
-            "perform": self.perform,
-            "query": self.query,
-            "stats": self.stats(),
-        }
-        asks = list(asks)
-        if asks:
-            out["answers"] = [a.to_json() for p in asks for a in self.ask(p)]
-        return out
-
-    @staticmethod
-    def write_json(obj: dict, fh) -> None:
-        """Write ``obj`` as one JSON line, one top-level key at a time: the C encoder's speed
-        without holding the text of a million-literal result in memory at once."""
-        fh.write("{")
-        for k, (key, value) in enumerate(obj.items()):
-            fh.write((", " if k else "") + json.dumps(key) + ": " + json.dumps(value))
-        fh.write("}\n")
-
-    def stats(self) -> dict:
-        n_rules = len(self.concl.heads)
-        return {
-            "rules": self.theory.rule_count,
-            "ground_rules": n_rules,
-            "facts": self.n_fact_end - self.n_static,
-            "literals": len(self.literal_ids()),
-            "parse_ms": round(self.timings["parse_ms"], 3),
-            "ground_ms": round(self.timings["ground_ms"], 3),
-            "infer_ms": round(self.timings["infer_ms"], 3),
-            "unfounded_rounds": self.concl.rounds,
-        }
-
-    # -- questions -----------------------------------------------------------------------------
-
-    def ask(self, pattern: str | Literal) -> list[Answer]:
-        """Every ground literal matching the pattern (``?x`` variables), with bindings and tags."""
-        pat = pattern if isinstance(pattern, Literal) else parse_literal(pattern, True)
-        texts = self.texts
-        head = ("-" if pat.neg else "") + pat.pred
-        out = []
-        for i in self.literal_ids():
-            t = texts[i]
-            if not t.startswith(head):
-                continue
-            lit = literal_from_canonical(t)
-            if lit.neg != pat.neg or lit.pred != pat.pred or len(lit.args) != len(pat.args):
-                continue
-            b: dict[str, str] = {}
-            ok = True
-            for p, a in zip(pat.args, lit.args, strict=True):
-                if p.startswith("?"):
-                    if b.setdefault(p, a) != a:
-                        ok = False
-                        break
-                elif p != a:
-                    ok = False
-                    break
-            if ok:
-                out.append(Answer(t, b, frozenset(self.tags_of(i))))
-        out.sort(key=lambda a: a.literal)
-        return out
-
-    def rule_info(self, r: int) -> RuleInfo:
-        """Label and place of rule r of the grounded theory."""
-        if r < self.n_static:
-            return self.theory.rule_info(r)
-        if r < self.n_fact_end:
-            return RuleInfo(None, "<facts>", r - self.n_static + 1, False)
-        return self.theory.rule_info(self.inst_origin[r - self.n_fact_end])
-
-    def explain(self, literal: str | Literal):
-        """Why the literal has its tags: a proof graph (``to_json``, ``to_dot``, ``to_text``)."""
-        from .explain import explain
-
-        return explain(self, literal)
-
-
-def load_theory(paths: Iterable[str | Path], strict: bool = False) -> Theory:
-    """Read theory files (and their @includes); TheoryError listing every error."""
-    with gc_paused():
-        t0 = time.perf_counter()
-        parsed = parse_sources([(str(p), None, None) for p in paths])
-        t1 = time.perf_counter()
-        return Theory(parsed, strict=strict, parse_ms=(t1 - t0) * 1e3)
-
-
-def parse_theory_text(
-    source: str,
-    filename: str = "<theory>",
-    base_dir: Path | str | None = None,
-    strict: bool = False,
-) -> Theory:
-    """Parse a theory given as text; ``@include`` paths resolve from ``base_dir``."""
-    with gc_paused():
-        t0 = time.perf_counter()
-        parsed = parse_sources(
-            [(filename, source, Path(base_dir) if base_dir is not None else None)]
-        )
-        t1 = time.perf_counter()
-        return Theory(parsed, strict=strict, parse_ms=(t1 - t0) * 1e3)
