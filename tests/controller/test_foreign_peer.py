@@ -10,11 +10,10 @@ dropped every later real decision as older). The run must go on as if nothing ca
 
 from __future__ import annotations
 
-import subprocess
 import time
 
 import numpy as np
-from test_safe_stop import HERE, KBS, PY, Lines, moving, spawn, stop_all
+from test_safe_stop import HERE, PY, Lines, moving, spawn, spawn_controller_and_sim, stop_all
 
 from protocol import Facts, State, decode, keys
 from protocol.session import free_port, loopback, open_session, payload_bytes
@@ -50,23 +49,7 @@ def test_a_foreign_state_and_forged_facts_change_nothing_in_a_run():
             ]
         )
         assert reasoner.stdout.readline().strip() == "ready"
-        controller = spawn(
-            [
-                *KBS,
-                "controller",
-                "--task",
-                "pour",
-                "--robot",
-                "pr2",
-                "--lockstep",
-                "--listen",
-                loopback(p_controller),
-                "--connect",
-                loopback(p_reasoner),
-            ],
-            stderr=subprocess.PIPE,
-        )
-        sim = spawn([PY, str(HERE / "doubles" / "fake_sim.py"), "pr2", loopback(p_controller)])
+        controller, sim = spawn_controller_and_sim(p_reasoner, p_controller)
         out = Lines(sim)
         i = out.wait_for(moving, timeout=60)
         with open_session(connect=[loopback(p_reasoner)]) as s:

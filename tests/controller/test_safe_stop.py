@@ -77,29 +77,35 @@ def stop_all(*procs):
                 p.wait()
 
 
+def spawn_controller_and_sim(p_reasoner: int, p_controller: int) -> tuple:
+    """A real lockstep pour controller connected to the reasoner's port, and the fake sim."""
+    controller = spawn(
+        [
+            *KBS,
+            "controller",
+            "--task",
+            "pour",
+            "--robot",
+            "pr2",
+            "--lockstep",
+            "--listen",
+            loopback(p_controller),
+            "--connect",
+            loopback(p_reasoner),
+        ],
+        stderr=subprocess.PIPE,
+    )
+    sim = spawn([PY, str(HERE / "doubles" / "fake_sim.py"), "pr2", loopback(p_controller)])
+    return controller, sim
+
+
 def run_kill_restart(start_reasoner):
     """Moving -> reasoner SIGKILLed -> zero velocity with a reason -> restarted -> moving."""
     p_reasoner, p_controller = free_port(), free_port()
     reasoner = controller = sim = None
     try:
         reasoner = start_reasoner(loopback(p_reasoner))
-        controller = spawn(
-            [
-                *KBS,
-                "controller",
-                "--task",
-                "pour",
-                "--robot",
-                "pr2",
-                "--lockstep",
-                "--listen",
-                loopback(p_controller),
-                "--connect",
-                loopback(p_reasoner),
-            ],
-            stderr=subprocess.PIPE,
-        )
-        sim = spawn([PY, str(HERE / "doubles" / "fake_sim.py"), "pr2", loopback(p_controller)])
+        controller, sim = spawn_controller_and_sim(p_reasoner, p_controller)
         out = Lines(sim)
         i = out.wait_for(moving, timeout=60)
         i = out.wait_for(moving, start=i + 10)  # keeps moving

@@ -1,7 +1,10 @@
-"""The follower's end of a run (issue 19): the run's last decision is never lost to the
+"""The launcher's follower, fed messages directly in the orders the bus can deliver them (no bus).
+
+Each journal line carries the facts and measures of its own state (facts, decisions and states
+reach the launcher by three routes; a line must not take whatever state arrived last, or two
+identical runs write different journals). The run's last decision is never lost to the
 controller's final status overtaking it, a decision on facts sent twice is journaled once, and
-the trace says what the sim's watchdog and the reasoner's theory events did. The follower is fed
-messages directly, in the orders the bus can deliver them; no bus."""
+the trace says what the sim's watchdog and the reasoner's theory events did (issue 19)."""
 
 from __future__ import annotations
 
@@ -14,7 +17,7 @@ from kbs import launcher
 from kbs.launcher import RunConfig, TraceEvent, _Follower
 
 
-def state(seq: int) -> bytes:
+def state(seq: int, in_destination: float | None = None) -> bytes:
     return p.State(
         robot="pr2",
         seq=seq,
@@ -22,20 +25,25 @@ def state(seq: int) -> bytes:
         joint_names=["a"],
         q=np.zeros(1),
         qd=np.zeros(1),
-        measures={"in_destination": float(seq)},
+        measures={"in_destination": float(seq) if in_destination is None else in_destination},
     ).encode()
 
 
-def facts(seq: int) -> bytes:
-    t = seq * 5 * 0.02
+def facts(seq: int, t: float | None = None) -> bytes:
+    t = seq * 5 * 0.02 if t is None else t
     return p.Facts(robot="pr2", seq=seq, t=t, theory="pour", facts={"isTilted(cup)": 0.5}).encode()
 
 
-def decision(facts_seq: int, perform: str = "increaseTilting(cup)", total_ms: float = 1.0):
+def decision(
+    facts_seq: int,
+    t: float | None = None,
+    perform: str = "increaseTilting(cup)",
+    total_ms: float = 1.0,
+) -> bytes:
     return p.Decision(
         robot="pr2",
         seq=facts_seq,
-        t=facts_seq * 5 * 0.02,
+        t=facts_seq * 5 * 0.02 if t is None else t,
         facts_seq=facts_seq,
         theory="pour",
         version="v",
@@ -149,3 +157,33 @@ def test_the_trace_says_once_when_decisions_are_slower_than_the_period() -> None
     for k in range(3 * launcher.SLOW_WINDOW):
         cycle(follow, k, total_ms=3.0)
     assert not [ev for ev in events if ev.kind == "slow"]
+
+
+def test_journal_lines_take_the_measures_of_their_own_state(tmp_path) -> None:
+    journal = tmp_path / "j.jsonl"
+    follow = _Follower(RunConfig(task="pour", journal=journal), lambda event: None)
+    # the facts and decision of state 5 arrive before state 5 itself, and state 6 right after
+    follow.handle("state", state(4, 1.0))
+    follow.handle("facts", facts(1, 5 * 0.02))
+    follow.handle("decision", decision(1, 5 * 0.02))
+    follow.handle("state", state(5, 2.0))
+    follow.handle("state", state(6, 3.0))
+    # state 10 comes first this time; its facts later
+    follow.handle("state", state(10, 7.0))
+    follow.handle("state", state(11, 8.0))
+    follow.handle("decision", decision(2, 10 * 0.02))
+    follow.handle("facts", facts(2, 10 * 0.02))
+    follow.close()
+    lines = [json.loads(line) for line in journal.read_text().splitlines()]
+    assert [x["seq"] for x in lines] == [1, 2]
+    assert [x["measures"]["in_destination"] for x in lines] == [2.0, 7.0]
+    assert lines[0]["facts"] == {"isTilted(cup)": 0.5}
+
+
+def test_a_trace_entry_gets_its_facts_when_they_come_after_the_decision() -> None:
+    follow = _Follower(RunConfig(task="pour"), lambda event: None)
+    follow.handle("decision", decision(3, 0.1))
+    assert follow.decisions[0]["facts"] == {}
+    follow.handle("facts", facts(3, 0.1))
+    # the report's reasoning graphs skip entries without facts, so this one must be filled in
+    assert follow.decisions[0]["facts"] == {"isTilted(cup)": 0.5}
