@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from protocol import InferReply, InferRequest, decode, keys
+from protocol import InferReply, InferRequest, TheoryEvent, decode, keys
 from protocol.session import free_port, loopback, open_session, payload_bytes, wait_alive
 
 REPO = Path(__file__).resolve().parents[2]
@@ -130,3 +130,13 @@ class Launcher:
                 p.kill()
                 p.wait()
         self.stack.close()
+
+
+def subscribe_events(r: Reasoner) -> tuple[object, list[TheoryEvent]]:
+    """A subscriber on the reasoner's theory events and the list it fills (undeclare when done)."""
+    got: list[TheoryEvent] = []
+    sub = r.session.declare_subscriber(
+        keys.EVENTS, lambda s: got.append(decode(payload_bytes(s), TheoryEvent))
+    )
+    time.sleep(0.3)  # the subscription reaches the reasoner
+    return sub, got

@@ -11,7 +11,7 @@ import threading
 import time
 from pathlib import Path
 
-from service_support import PLACE, Reasoner, copy_theories, situation, wait_for
+from service_support import PLACE, Reasoner, copy_theories, situation, subscribe_events, wait_for
 
 from protocol import (
     Decision,
@@ -20,7 +20,6 @@ from protocol import (
     InferRequest,
     SwapReply,
     SwapRequest,
-    TheoryEvent,
     TheoryList,
     decode,
     keys,
@@ -80,21 +79,12 @@ class Streamer:
         self._thread.join(5)
 
 
-def _events(r: Reasoner) -> tuple[object, list[TheoryEvent]]:
-    got: list[TheoryEvent] = []
-    sub = r.session.declare_subscriber(
-        keys.EVENTS, lambda s: got.append(decode(payload_bytes(s), TheoryEvent))
-    )
-    time.sleep(0.3)
-    return sub, got
-
-
 def test_file_swap_rejection_and_delete_while_facts_stream(start_reasoner, tmp_path: Path) -> None:
     folder = copy_theories(tmp_path / "th", ("pour", "scrape"))
     r = start_reasoner(folder)
     facts, perform = situation(0)
     v0 = _infos(r)["pour"]["version"]
-    sub, events = _events(r)
+    sub, events = subscribe_events(r)
     try:
         with Streamer(r, facts) as st:
             (folder / "pour.dfl").write_text(NEW_POUR)
@@ -134,7 +124,7 @@ def test_file_swap_rejection_and_delete_while_facts_stream(start_reasoner, tmp_p
 def test_swap_query_and_put_on_the_theory_key(start_reasoner, tmp_path: Path) -> None:
     folder = copy_theories(tmp_path / "th", ("pour",))
     r = start_reasoner(folder)
-    sub, events = _events(r)
+    sub, events = subscribe_events(r)
     try:
         v0 = _infos(r)["pour"]["version"]
         (raw,) = r.get(keys.swap("pour"), SwapRequest(source=NEW_POUR).encode())
@@ -163,7 +153,7 @@ def test_swap_query_and_put_on_the_theory_key(start_reasoner, tmp_path: Path) ->
 def test_remote_swap_off(start_reasoner, tmp_path: Path) -> None:
     folder = copy_theories(tmp_path / "th", ("pour",))
     r = start_reasoner(folder, "--remote-swap", "off", "--id", "locked")
-    sub, events = _events(r)
+    sub, events = subscribe_events(r)
     try:
         v0 = _infos(r)["pour"]["version"]
         (raw,) = r.get(keys.swap("pour"), SwapRequest(source=NEW_POUR).encode())

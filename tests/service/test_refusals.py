@@ -9,13 +9,9 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
-from service_support import REPO, Reasoner, copy_theories, situation, wait_for
-
-from protocol import TheoryEvent, decode, keys
-from protocol.session import payload_bytes
+from service_support import REPO, Reasoner, copy_theories, situation, subscribe_events, wait_for
 
 
 def _theories(r: Reasoner) -> dict[str, dict]:
@@ -30,21 +26,12 @@ def _theories(r: Reasoner) -> dict[str, dict]:
     return {t["name"]: t for t in json.loads(out.stdout)}
 
 
-def _events(r: Reasoner) -> tuple[object, list[TheoryEvent]]:
-    got: list[TheoryEvent] = []
-    sub = r.session.declare_subscriber(
-        keys.EVENTS, lambda s: got.append(decode(payload_bytes(s), TheoryEvent))
-    )
-    time.sleep(0.3)
-    return sub, got
-
-
 def _refused_while_served(r: Reasoner, content: bytes, message: str) -> None:
     """Overwrite pour.dfl with ``content``: refused with ``message``, the old version serves."""
     facts, perform = situation(0)
     before = r.infer("pour", facts)
     assert before.result["perform"] == perform
-    sub, events = _events(r)
+    sub, events = subscribe_events(r)
     try:
         (r.folder / "pour.dfl").write_bytes(content)
         wait_for(lambda: any(e.kind == "rejected" and e.name == "pour" for e in events))
