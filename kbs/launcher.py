@@ -417,6 +417,9 @@ class _Follower:
         self.measures: dict[str, float] = {}
         self.outcome: dict[str, Any] = {}
         self.sim_time = 0.0
+        self._sim_epoch: str | None = None  # the run's sim, from its first state
+        self._sim_t = 0.0
+        self._foreign_said = False
         self.perform: list[str] = []
         self._rules: dict[str, list[str]] = {}
         self.end: tuple[str, str] | None = None
@@ -495,6 +498,32 @@ class _Follower:
         f = self._facts.get(d.facts_seq)
         return f is not None and f["t"] in self._measures_at
 
+    #: Largest step of sim time between two states of one sim the follower sees (s): it reads
+    #: every state, one control period (20 ms) apart, so a bigger step is not this run's sim.
+    MAX_STATE_STEP_S = 1.0
+
+    def _from_our_sim(self, st: Any) -> bool:
+        """Whether a state is the run's own sim's: its epoch (the first state's) and a sim time
+        that moves forward by at most ``MAX_STATE_STEP_S``. A foreign or forged state (``t`` of
+        999 s would end the run "over budget") is ignored and said once in the trace."""
+        if self._sim_epoch is None:
+            self._sim_epoch, self._sim_t = st.epoch, st.t
+        ok = st.epoch == self._sim_epoch and (
+            self._sim_t <= st.t <= self._sim_t + self.MAX_STATE_STEP_S
+        )
+        if ok:
+            self._sim_t = st.t
+        elif not self._foreign_said:
+            self._foreign_said = True
+            self.on_event(
+                TraceEvent(
+                    self.sim_time,
+                    "bus",
+                    f"ignored a state not from this run's sim (epoch {st.epoch!r}, t {st.t:g} s)",
+                )
+            )
+        return ok
+
     def handle(self, kind: str, payload: bytes) -> None:
         """Take one message of the run (state, decision or status)."""
         import protocol as p
@@ -520,6 +549,8 @@ class _Follower:
             st = p.try_decode(payload, p.State)
             if isinstance(st, p.ProtocolError) or self.ending is not None:
                 return  # a state after the final status does not count
+            if not self._from_our_sim(st):
+                return
             self.sim_time, self.measures = st.t, dict(st.measures)
             self._measures_at[st.t] = self.measures
             _keep_newest(self._measures_at, 256)

@@ -187,3 +187,28 @@ def test_a_trace_entry_gets_its_facts_when_they_come_after_the_decision() -> Non
     follow.handle("facts", facts(3, 0.1))
     # the report's reasoning graphs skip entries without facts, so this one must be filled in
     assert follow.decisions[0]["facts"] == {"isTilted(cup)": 0.5}
+
+
+def _sim_state(seq: int, t: float, epoch: str = "e1") -> bytes:
+    return p.State(
+        robot="pr2",
+        seq=seq,
+        t=t,
+        joint_names=["a"],
+        q=np.zeros(1),
+        qd=np.zeros(1),
+        measures={"in_destination": 1.0},
+        epoch=epoch,
+    ).encode()
+
+
+def test_a_foreign_or_forged_state_neither_ends_the_run_nor_moves_its_clock() -> None:
+    events: list[TraceEvent] = []
+    follow = _Follower(RunConfig(task="pour", max_sim_s=180.0), events.append)
+    follow.handle("state", _sim_state(1, 0.02))
+    follow.handle("state", _sim_state(10**6, 999.0))  # the sim's epoch copied, time forged
+    follow.handle("state", _sim_state(2, 500.0, epoch="other"))  # another sim's run
+    follow.handle("state", _sim_state(2, 0.04))
+    assert follow.end is None and follow.sim_time == 0.04
+    said = [e.text for e in events if "not from this run's sim" in e.text]
+    assert len(said) == 1 and "999" in said[0]
