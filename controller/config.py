@@ -41,6 +41,10 @@ class FrameConfig:
     angular_weight: float = 1.0e4
 
 
+#: What ``[safety].old_decision`` may say (see :class:`Safety`).
+OLD_DECISION = ("step", "posture", "hold")
+
+
 @dataclass(frozen=True)
 class Safety:
     """What the controller does while it must not follow the reasoner (``[safety]``).
@@ -57,9 +61,10 @@ class Safety:
     upright_deg: float = 3.0
     max_decision_age_s: float | None = None
     #: realtime, on a decision too old or none for 3 periods while the reasoner's token is
-    #: there: ``posture`` (as for a lost reasoner) or ``hold`` (stand still until a fresh
-    #: decision: a slow reasoner then slows the task down instead of undoing each step it allows)
-    old_decision: str = "posture"
+    #: there: ``step`` (a slow reasoner paces the task: each decision moves the robot for about
+    #: one reasoner period, then it holds still until the next; see ``controller.loop``),
+    #: ``posture`` (as for a lost reasoner) or ``hold`` (stand still until a fresh decision)
+    old_decision: str = "step"
 
 
 def _safety(raw: dict[str, Any], name: str) -> Safety:
@@ -73,9 +78,9 @@ def _safety(raw: dict[str, Any], name: str) -> Safety:
     upright = float(raw.get("upright_deg", 3.0))
     if not 0 < upright < 90:
         raise ValueError(f"task {name!r}, [safety].upright_deg must be in (0, 90)")
-    old = str(raw.get("old_decision", "posture"))
-    if old not in ("posture", "hold"):
-        raise ValueError(f"task {name!r}, [safety].old_decision must be posture or hold")
+    old = str(raw.get("old_decision", "step"))
+    if old not in OLD_DECISION:
+        raise ValueError(f"task {name!r}, [safety].old_decision must be one of {OLD_DECISION}")
     return Safety(tuple(posture), upright, None if age is None else float(age), old)
 
 

@@ -31,15 +31,24 @@ The rules it enforces:
 - **Safe stop**: zero velocity, ``stop`` set and the reason in the command and the status while
   no reasoner liveliness token is seen (``kbs/alive/reasoner/*``), before the first decision,
   in lockstep while the decision on the latest facts has not come (the wait gave up), in
-  realtime when no decision came for ``STALE_PERIODS`` reasoner periods of wall time. It
-  resumes by itself when decisions come back. In lockstep the stop command goes out after one
-  control period of wall time (:attr:`Step.pause`): the sim waits for it, so sim time keeps
-  close to wall time while stopped.
+  realtime when no decision came for ``STALE_PERIODS`` reasoner periods of wall time (of the
+  reasoner's own pace when it is slower, with ``step``). It resumes by itself when decisions
+  come back. The task's ``[safety]`` may drive a safe posture instead of zero velocity. In
+  lockstep the stop command goes out after one control period of wall time (:attr:`Step.pause`):
+  the sim waits for it, so sim time keeps close to wall time while stopped.
+- **Old decisions** (realtime): a decision whose facts are older than ``max_decision_age_s``
+  is not followed as it is. With ``[safety].old_decision = "step"`` (the default) it moves the
+  robot only while the robot has moved less than ``STEP_PERIODS`` reasoner periods since its
+  facts, then the robot holds still (``running``, the reason in the status) until the next:
+  a reasoner k times slower than its period makes the task about k times slower, and each
+  decision moves the robot about as far as one on time would. ``posture`` and ``hold`` treat
+  an old decision as a lost reasoner or as a reason to stand still.
 - **Done**: the goal is reached, or the theory concluded no primitive for more than
   ``IDLE_DECISIONS`` decisions in a row with the source upright (the authors' controller stopped
   after 10 empty decisions; upright, so that a theory holding a pouring angle is not taken for
   done: draining's few-left stop ends short of the goal), and the decision on the latest facts
-  has no primitive: a zero command with ``done`` set, and the outcome in the status.
+  (realtime: or on facts since which the robot has not moved) has no primitive: a zero command
+  with ``done`` set, and the outcome in the status.
 - A primitive no frame knows, or a query SEMINT has no family for, is logged once and ignored.
 """
 
@@ -126,10 +135,12 @@ class Progress:
     decision: Decision | None = None
     #: wall time (the service's ``now``) at which ``decision`` was accepted
     decision_wall: float = 0.0
-    #: (wall time sent, sim time) of the facts ``decision`` answers
-    decision_facts: tuple[float, float] | None = None
+    #: (wall time sent, sim time, the robot's motion so far) of the facts ``decision`` answers
+    decision_facts: tuple[float, float, float] | None = None
     #: wall seconds from sending those facts to receiving their first answer
     answer_s: float = math.inf
+    #: the loop's ``moved`` when ``decision`` was accepted (its step starts there)
+    decision_moved: float = 0.0
     #: wall seconds between the last two decisions on new facts
     interval_s: float = 0.0
     perform: tuple[str, ...] = ()
@@ -199,8 +210,12 @@ class ControlLoop:
         self._posture_least: float | None = None
         #: this run's epoch, sent in every Facts; a new one at each reset (a new sim run)
         self.epoch = new_epoch()
-        #: facts seq -> (wall time sent, sim time), sent in this epoch and not yet answered
-        self._sent: dict[int, tuple[float, float]] = {}
+        #: facts seq -> (wall time sent, sim time, ``moved``), sent in this epoch, not yet answered
+        self._sent: dict[int, tuple[float, float, float]] = {}
+        #: sim seconds this run's commands moved the robot (a stop or a hold does not count)
+        self.moved = 0.0
+        #: (sim time, moving) of the command in force: it applies until the next state's
+        self._in_force: tuple[float, bool] | None = None
         #: the sim epoch followed, the wall time its last state came, its last seq and t
         self._sim_epoch: str | None = None
         self._sim_seen = -math.inf
@@ -261,6 +276,8 @@ class ControlLoop:
         if perform != lp.perform or lp.decision is None:
             why = "; ".join(f"{p} <- {','.join(msg.rules.get(p, [])) or '?'}" for p in perform)
             log.info("decision %d (%s): %s", msg.facts_seq, msg.theory, why or "no primitive")
+        if lp.decision is None or msg.facts_seq != lp.decision.facts_seq:
+            lp.decision_moved = self.moved
         lp.decision, lp.decision_wall, lp.perform = msg, now, perform
         lp.queries = list(msg.query)
         return True
@@ -310,13 +327,18 @@ class ControlLoop:
             gripper_points(self.model, self.task),
         )
         t = float(state.t)
+        if self._in_force is not None:  # the command in force moved the robot until now
+            since, moving = self._in_force
+            if moving:
+                self.moved += max(0.0, t - since)
+            self._in_force = (t, moving)
         lp = self.progress
         reasoning = t + 1e-9 >= lp.next_facts_t
         self.pending = Pending(state, q, scene, reasoning)
         if reasoning:
             lp.next_facts_t = t + 1.0 / self.opts.reason_hz
             self.pending.facts = self._reason(state, scene)
-            self._sent[lp.facts_seq] = (now, t)
+            self._sent[lp.facts_seq] = (now, t, self.moved)
             while len(self._sent) > SENT_FACTS:
                 del self._sent[min(self._sent)]
         return Step(facts=self.pending.facts)
@@ -422,22 +444,37 @@ class ControlLoop:
         why = self.stop_reason(now)
         said = why  # the status's reason: what changes with every state stays in the command's
         if why.startswith("no decision for "):
-            said = f"no decision for more than {STALE_PERIODS:g} reasoner periods"
+            said = "no decision for more than " + why.split("(> ", 1)[1].rstrip(")")
         old = why.startswith("no decision for ")  # realtime: alive, but slower than 3 periods
+        pace = ""  # realtime, ``step``: the decision is old, so it paces the robot
         if not why and not self.opts.lockstep:
             age = self.decision_age(t)
             if age > self.max_decision_age_s:
                 assert lp.decision is not None
-                old = True
-                said = f"decisions older than {self.max_decision_age_s:.2f} s"
-                why = f"decision on facts {lp.decision.facts_seq} is {age:.2f} s old ({said})"
+                limit = f"decisions older than {self.max_decision_age_s:.2f} s"
+                if self.task.safety.old_decision == "step":
+                    pace = f"{limit}: a step of {self._step_s:.2f} s on each"
+                    if self.step_left() <= 1e-9 and not self._finishing():  # hold until the next
+                        self.servo.stop()
+                        hold = f"{pace}, waiting for the next ({age:.2f} s old)"
+                        cmd = self._command(
+                            p.state, np.zeros(self.model.nv), stop=True, reason=hold
+                        )
+                        status = None
+                        if p.reasoning or lp.phase != "running" or lp.reason != pace:
+                            status = self.status(t, "running", pace)
+                        return Step(command=cmd, status=status)
+                else:
+                    old = True
+                    said = limit
+                    why = f"decision on facts {lp.decision.facts_seq} is {age:.2f} s old ({said})"
         if why:
             hold = lp.decision is None or (old and self.task.safety.old_decision == "hold")
             posture = () if hold else self._posture(p)
             if posture:  # the safe posture: e.g. turn the source back upright, then hold
                 hints = servo_hints(p.scene, self.semint, self.interp.memory)
                 res = self.servo.tick(p.q, posture, hints)
-                cmd = self._command(p.state, res.qdot, reason=f"safe posture: {why}")
+                cmd = self._command(p.state, res.qdot, reason=f"safe posture: {why}", moving=True)
             else:
                 self.servo.stop()
                 cmd = self._command(p.state, np.zeros(self.model.nv), stop=True, reason=why)
@@ -447,8 +484,7 @@ class ControlLoop:
             return Step(pause=self.dt if self.opts.lockstep else 0.0, command=cmd, status=status)
         d = lp.decision
         assert d is not None
-        settled = lp.goal_reached or lp.idle > IDLE_DECISIONS
-        if settled and not d.perform and d.facts_seq == lp.facts_seq:
+        if self._finishing():
             return self._finish(p.state, p.scene)
         self._posture_least = None  # following decisions: a next posture starts afresh
         hints = servo_hints(p.scene, self.semint, self.interp.memory)
@@ -457,10 +493,10 @@ class ControlLoop:
             if prim not in self._unknown_logged:
                 self._unknown_logged.add(prim)
                 log.warning("unknown primitive %s in decision %d: ignored", prim, d.facts_seq)
-        cmd = self._command(p.state, res.qdot)
+        cmd = self._command(p.state, res.qdot, moving=bool(d.perform))
         status = None
-        if p.reasoning or lp.phase != "running":
-            status = self.status(t, "running")
+        if p.reasoning or lp.phase != "running" or lp.reason != pace:
+            status = self.status(t, "running", pace)
         return Step(command=cmd, status=status)
 
     def stop_reason(self, now: float) -> str:
@@ -468,7 +504,8 @@ class ControlLoop:
 
         Both modes: no reasoner token, no decision yet. Lockstep: no decision on the latest
         facts (after the wait gave up). Realtime: no decision for ``STALE_PERIODS`` reasoner
-        periods of wall time.
+        periods of wall time or, with ``step`` and a reasoner slower than its period, for
+        ``STALE_PERIODS`` of its own intervals (a slow reasoner is not a lost one).
         """
         if not self.reasoner_alive:
             return "reasoner liveliness token gone"
@@ -482,9 +519,56 @@ class ControlLoop:
                 return f"no decision on facts {lp.facts_seq} within {timeout:g} s"
             return ""
         age = now - lp.decision_wall
-        if age > STALE_PERIODS / self.opts.reason_hz:
+        period = 1.0 / self.opts.reason_hz
+        # a slow reasoner's own pace: the longer of its last interval and its last answer time
+        pace = max(lp.interval_s, lp.answer_s if math.isfinite(lp.answer_s) else 0.0)
+        if self.task.safety.old_decision == "step" and pace > period:
+            if age > STALE_PERIODS * pace:
+                return f"no decision for {age:.2f} s (> {STALE_PERIODS:g} times its {pace:.2f} s)"
+        elif age > STALE_PERIODS * period:
             return f"no decision for {age:.2f} s (> {STALE_PERIODS:g} reasoner periods)"
         return ""
+
+    @property
+    def _step_s(self) -> float:
+        """Realtime, ``step``: how long an old decision moves the robot (sim seconds).
+
+        Half of ``max_decision_age_s``: a slow reasoner takes its next facts when its last
+        decision goes out, before that decision's step, so the robot has moved at most one step
+        since a decision's facts when it comes and two when its own step ends: the motion a
+        decision stands for stays within the age limit. (A budget counted from the facts alone
+        made the steps alternate between a whole one and none.)
+        """
+        return 0.5 * self.max_decision_age_s
+
+    def step_left(self) -> float:
+        """Realtime, ``step``: sim seconds the current (old) decision may still move the robot.
+
+        ``_step_s`` less its motion since it came, and none when the robot had already moved
+        more than ``_step_s`` since its facts when it came (half a control period of slack):
+        an old decision moves the robot only as far as its facts can still tell; the time the
+        robot stood still does not count, the facts still say where it is.
+        """
+        lp = self.progress
+        if lp.decision_facts is None:
+            return 0.0
+        if lp.decision_moved - lp.decision_facts[2] > self._step_s + 0.5 * self.dt:
+            return 0.0
+        return self._step_s - (self.moved - lp.decision_moved)
+
+    def _finishing(self) -> bool:
+        """The done rule: settled (the goal reached, or idle with the source upright), and the
+        current decision has no primitive and answers the latest facts or, in realtime, facts
+        since which the robot has not moved (a slow reasoner answers facts that are never the
+        latest sent: they come every period)."""
+        lp = self.progress
+        d = lp.decision
+        if d is None or d.perform or not (lp.goal_reached or lp.idle > IDLE_DECISIONS):
+            return False
+        if d.facts_seq == lp.facts_seq:
+            return True
+        facts = lp.decision_facts
+        return not self.opts.lockstep and facts is not None and self.moved <= facts[2]
 
     def decision_age(self, t: float) -> float:
         """How old the facts the current decision answers are, on the controller's clock (s).
@@ -583,6 +667,7 @@ class ControlLoop:
         self.epoch = new_epoch()  # answers to the old run's facts are refused from now on
         self._sent.clear()
         self._sim_last = None
+        self.moved, self._in_force = 0.0, None
 
     # --- one state, inside ---------------------------------------------------------------------
 
@@ -635,9 +720,19 @@ class ControlLoop:
         )
 
     def _command(
-        self, state: State, qd: np.ndarray, stop: bool = False, done: bool = False, reason: str = ""
+        self,
+        state: State,
+        qd: np.ndarray,
+        stop: bool = False,
+        done: bool = False,
+        reason: str = "",
+        moving: bool = False,
     ) -> Command:
-        """The command answering ``state`` (remembered: a repeat of the state gets it again)."""
+        """The command answering ``state`` (remembered: a repeat of the state gets it again).
+
+        ``moving``: it drives primitives (a decision's or the posture's); its time counts in
+        :attr:`moved` until the next state.
+        """
         self.progress.command_seq += 1
         cmd = Command(
             robot=self.opts.robot,
@@ -652,6 +747,7 @@ class ControlLoop:
             epoch=state.epoch,
         )
         self._answered = cmd
+        self._in_force = (float(state.t), moving and not stop)
         return cmd
 
     def _finish(self, state: State, scene: Scene) -> Step:

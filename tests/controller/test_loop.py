@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import subprocess
 import sys
 
@@ -496,9 +497,18 @@ def test_the_safe_posture_is_each_tasks_own():
         parse_task({**raw, "safety": {"max_decision_age_s": 0}})
 
 
+def with_old_decision(rig: Rig, old: str) -> Rig:
+    """``rig`` with ``[safety].old_decision = old``."""
+    task = rig.loop.task
+    rig.loop.task = dataclasses.replace(
+        task, safety=dataclasses.replace(task.safety, old_decision=old)
+    )
+    return rig
+
+
 def test_realtime_acts_only_on_decisions_within_their_age(rig):
     """O8: a reasoner slower than its period: the robot acted on stale decisions and spilled."""
-    loop = rig.loop
+    loop = with_old_decision(rig, "hold").loop
     limit = DECISION_AGE_PERIODS / 10.0
     assert loop.max_decision_age_s == pytest.approx(limit)
     rig.answer(0, now=100.0)  # facts 1 sent at wall 100.0, sim time 0
@@ -526,13 +536,71 @@ def test_realtime_acts_only_on_decisions_within_their_age(rig):
     assert stopped(late, "s old")
 
 
+def test_a_slow_reasoner_paces_the_robot_a_step_on_each_decision(rig):
+    """O8, the default ``step``: a decision older than the limit moves the robot for half the
+    limit after it came if the robot moved at most that long since its facts, then the robot
+    holds (running, not a safe stop) until the next; a silence of 3 times its own pace is a lost
+    reasoner (before: a decision too old was never acted on, and a reasoner of 0.5 s a cycle
+    never poured a particle)."""
+    loop = rig.loop
+    assert loop.task.safety.old_decision == "step"
+    step_s = 0.5 * DECISION_AGE_PERIODS / 10.0  # half the age limit: 0.25 s
+    n = math.ceil(step_s / DT - 1e-9)  # states a step lasts
+
+    def states(k0: int, k1: int, now: float) -> list[bool]:
+        return [moving(rig.answer(k, now=now)[1]) for k in range(k0, k1)]
+
+    first, _ = rig.answer(0, now=100.0)  # facts 1 at sim time 0, nothing moved yet
+    assert first.facts.seq == 1 and loop.moved == 0.0
+    loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 101.0)  # answered 1 s later
+    _, one = rig.answer(1, now=101.0)
+    pace = f"decisions older than 0.50 s: a step of {step_s:.2f} s on each"
+    assert moving(one) and (one.status.phase, one.status.reason) == ("running", pace)
+    assert states(2, n + 1, 101.0) == [True] * (n - 1)
+    _, held = rig.answer(n + 1, now=101.0)
+    assert stopped(held, f"{pace}, waiting for the next") and loop.progress.phase == "running"
+    assert states(n + 2, 20, 101.0) == [False] * (18 - n)
+    moved = loop.moved
+    assert moved == pytest.approx(n * DT)
+    # facts 4 (state 15) came after that step: a whole step again
+    loop.on_decision(rig.decision(4, ["moveUp(cup)"]), 102.0)
+    assert loop.step_left() == pytest.approx(step_s)
+    assert states(20, 40, 102.0) == [True] * n + [False] * (20 - n)
+    # facts 6 (state 25) were taken during that step (0.16 s of motion since): still a step
+    loop.on_decision(rig.decision(6, ["moveUp(cup)"]), 103.0)
+    assert loop.step_left() == pytest.approx(step_s)
+    assert states(40, 60, 103.0) == [True] * n + [False] * (20 - n)
+    # facts 7 (state 30): the robot moved 0.32 s since, more than a step: it holds
+    loop.on_decision(rig.decision(7, ["moveUp(cup)"]), 104.0)
+    assert loop.step_left() == 0.0
+    assert stopped(rig.answer(60, now=104.0)[1], "waiting for the next")
+    # a slow reasoner (its pace: facts 7 answered 2 s after they went out) is not lost
+    # before 3 times its pace: a hold...
+    _, waiting = rig.answer(61, now=109.9)
+    assert stopped(waiting, "waiting for the next") and loop.progress.phase == "running"
+    _, lost = rig.answer(62, now=110.1)  # ...then the task's safe stop (here: none, hold)
+    assert stopped(lost, "no decision for 6.10 s (> 3 times its 2.00 s)")
+    assert lost.status.phase == "safe_stop"
+    assert lost.status.reason == "no decision for more than 3 times its 2.00 s"
+
+
+def test_a_slow_empty_decision_on_facts_the_robot_has_not_moved_since_ends_the_task(rig):
+    """Realtime, a slow reasoner answers facts that are never the latest sent (they come every
+    period): an empty decision on facts since which the robot stood still ends the task, as one
+    on the latest facts would (before: never done, the run ran out of time)."""
+    first, _ = rig.answer(0, now=0.0, in_bowl=40)
+    assert "goalReached(bowl)" in first.facts.facts
+    for k in range(1, 8):
+        rig.answer(k, now=0.02 * k, in_bowl=40)  # facts 2 at state 5, no decision: stopped
+    assert rig.loop.progress.facts_seq == 2 and rig.loop.moved == 0.0
+    rig.loop.on_decision(rig.decision(1, []), 1.0)
+    _, done = rig.answer(8, now=1.0, in_bowl=40)
+    assert done.done and done.status.phase == "done"
+
+
 def test_a_decision_too_old_holds_the_posture_or_stands_still_as_configured(pr2, hold_q):
     for old, expect_posture in (("posture", True), ("hold", False)):
-        rig = Rig(pr2, hold_q(pr2), posture=True)
-        task = rig.loop.task
-        rig.loop.task = dataclasses.replace(
-            task, safety=dataclasses.replace(task.safety, old_decision=old)
-        )
+        rig = with_old_decision(Rig(pr2, hold_q(pr2), posture=True), old)
         rig.answer(0, now=0.0)
         rig.loop.on_decision(rig.decision(1, ["increaseTilting(cup)"]), 0.6)  # 0.6 s > 0.5 s
         _, step = rig.answer(1, now=0.6)
