@@ -86,6 +86,10 @@ class RunConfig:
     secure: Path | None = None
     #: realtime: the sim's command watchdog (``kbs sim --command-timeout``; None: its default)
     command_timeout: float | None = None
+    #: the endpoint of a reasoner already running (``kbs soak`` owns one across episodes): the
+    #: launcher then starts only the sim and the controller, connected there, and waits for that
+    #: reasoner's token as for its own (None: it starts a reasoner of its own, the default)
+    reasoner_endpoint: str | None = None
 
     @property
     def theory_name(self) -> str:
@@ -203,6 +207,8 @@ class Launcher:
         env["PYTHONUNBUFFERED"] = "1"
         die_with_us = _death_signal()
         for role, cmd in child_commands(self.cfg, endpoint).items():
+            if role == "reasoner" and self.cfg.reasoner_endpoint is not None:
+                continue  # someone else's reasoner, already listening there
             path = log_dir / f"{role}.log"
             self.logs[role] = path
             with open(path, "wb") as log:
@@ -270,7 +276,7 @@ class Launcher:
         from protocol.secure import Profile, tls_endpoint
         from protocol.session import alive_peers, free_port, loopback, payload_bytes
 
-        endpoint = self.endpoint = loopback(free_port())
+        endpoint = self.endpoint = self.cfg.reasoner_endpoint or loopback(free_port())
         secure = None
         if self.cfg.secure is not None:  # the launcher follows the run as a read-only viewer
             secure = Profile(self.cfg.secure, "viewer")
