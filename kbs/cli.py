@@ -28,6 +28,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("up", "up", "start reasoner, sim and controller together and follow the task"),
     ("demo", "demo", "the closed-loop pouring demo with a short report"),
     ("eval", "eval", "run closed-loop episodes and tabulate them beside the paper"),
+    ("soak", "soak", "closed-loop episodes back to back under injected faults, with a report"),
     ("tabulate", "tabulate", "merge the JSON files of several evals into one table"),
     ("bench", "bench", "benchmarks: reasoner, service, sim, controller"),
 )
