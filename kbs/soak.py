@@ -513,6 +513,7 @@ class _Episode:
 
 def run_soak(cfg: SoakConfig, say: Callable[[str], None] = print) -> dict[str, Any]:
     """Run the soak to its budget and return its report (:func:`build_report`)."""
+    from protocol.lifecycle import STOP_SIGNALS, stop_on_signals
     from protocol.session import free_port, loopback, open_session, wait_alive
 
     start = time.monotonic()
@@ -529,6 +530,13 @@ def run_soak(cfg: SoakConfig, say: Callable[[str], None] = print) -> dict[str, A
     sampler = _RssSampler()
     episodes: list[dict[str, Any]] = []
     say(f"soak: {cfg.minutes:g} min, seed {cfg.seed}, reasoner on {endpoint}, logs {log_dir}")
+    # SIGTERM / Ctrl-C: no new episode, the running one interrupted, everything stopped
+    stopping = threading.Event()
+    current: dict[str, Launcher] = {}
+    old_handlers = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:
+        stop_on_signals(stopping, on_stop=lambda _sig: [x.interrupt() for x in current.values()])
     reasoner.start()
     try:
         with open_session(connect=[endpoint]) as session:
@@ -539,7 +547,7 @@ def run_soak(cfg: SoakConfig, say: Callable[[str], None] = print) -> dict[str, A
                     raise RuntimeError("the soak's reasoner did not come up")
                 sampler.start()
                 index = 0
-                while time.monotonic() < budget_end:
+                while time.monotonic() < budget_end and not stopping.is_set():
                     if reasoner.proc is None or reasoner.proc.poll() is not None:
                         reasoner.start()  # a restart that failed: try again before the episode
                         wait_alive(session, "reasoner", timeout=60)
@@ -554,6 +562,7 @@ def run_soak(cfg: SoakConfig, say: Callable[[str], None] = print) -> dict[str, A
                         theories,
                         original,
                         budget_end,
+                        current,
                     )
                     episodes.append(rec)
                     say(_episode_line(rec))
@@ -564,7 +573,11 @@ def run_soak(cfg: SoakConfig, say: Callable[[str], None] = print) -> dict[str, A
     finally:
         reasoner.stop()
         shutil.rmtree(theories, ignore_errors=True)
+        if main_thread:
+            for sig, handler in old_handlers.items():
+                signal.signal(sig, handler)
     report = build_report(episodes, sampler.samples, minutes=cfg.minutes, seed=cfg.seed)
+    report["interrupted"] = stopping.is_set()
     report["wall_s"] = round(time.monotonic() - start, 1)
     report["log_dir"] = str(log_dir)
     return report
@@ -580,6 +593,7 @@ def _run_episode(
     theories: Path,
     original: str,
     budget_end: float,
+    current: dict[str, Launcher],
 ) -> dict[str, Any]:
     from kbs.outcome import judge, summarize
 
@@ -597,6 +611,7 @@ def _run_episode(
     )
     observer.reset()
     launcher = Launcher(rc)
+    current["launcher"] = launcher
     box: dict[str, RunResult] = {}
     runner = threading.Thread(target=lambda: box.update(r=launcher.run()), daemon=True)
     runner.start()
