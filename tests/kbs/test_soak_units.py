@@ -146,3 +146,26 @@ def test_the_report_aggregates_ends_faults_reactions_and_targets() -> None:
     assert not rep["ok"]
     assert not rep["targets"]["every_fault_survived_or_reported"]
     assert rep["counted_wrongly"] == [4]
+
+
+def test_a_launcher_given_a_reasoner_endpoint_starts_only_the_sim_and_the_controller(
+    monkeypatch, tmp_path
+) -> None:
+    import kbs.launcher as launcher
+
+    started: list[list[str]] = []
+
+    class FakePopen:
+        def __init__(self, cmd: list[str], **_kw: object) -> None:
+            started.append(cmd)
+
+    monkeypatch.setattr(launcher.subprocess, "Popen", FakePopen)
+    ep = "tcp/127.0.0.1:1"
+    own = launcher.Launcher(launcher.RunConfig(log_dir=tmp_path))
+    own._start(ep)
+    assert set(own.procs) == {"reasoner", "sim", "controller"}
+    started.clear()
+    theirs = launcher.Launcher(launcher.RunConfig(log_dir=tmp_path, reasoner_endpoint=ep))
+    theirs._start(ep)
+    assert set(theirs.procs) == {"sim", "controller"}
+    assert all(cmd[cmd.index("--connect") + 1] == ep for cmd in started)
