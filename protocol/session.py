@@ -71,6 +71,11 @@ def config_dict(
         "listen": {"endpoints": list(listen) or [DEFAULT_LISTEN]},
         "connect": {"endpoints": list(connect)},
         "scouting": {"multicast": {"enabled": False}},
+        # No implicit shared memory: with it, every peer that sends a payload above 3 KiB (a
+        # theory for a swap, a state) makes a 16 MiB pool in /dev/shm that each receiver maps
+        # and keeps, a step of 16 MiB in the reasoner's resident memory per such peer (the
+        # chaos soak's memory figures); loopback TCP carries kbs's payloads fast enough.
+        "transport": {"shared_memory": {"enabled": False}},
     }
     if timestamping:
         cfg["timestamping"] = {"enabled": True}

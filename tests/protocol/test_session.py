@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -89,3 +90,32 @@ def test_two_peers_connected_to_a_third_see_each_other() -> None:
             time.sleep(0.1)
         sub.undeclare()
     assert got and got[0] == b"hello"
+
+
+def _zenoh_shm_maps(pid: int) -> list[str]:
+    """The Zenoh shared-memory segments (``/dev/shm/*.zenoh``) process ``pid`` has mapped."""
+    with open(f"/proc/{pid}/maps") as f:
+        return [line.split()[-1] for line in f if line.rstrip().endswith(".zenoh")]
+
+
+def test_large_payloads_go_without_shared_memory() -> None:
+    """A payload above Zenoh's 3 KiB threshold made a 16 MiB pool in /dev/shm, mapped by the
+    receiver for good: a step of 16 MiB in a long-lived reasoner's resident memory for each
+    peer that ever sent it a theory (found by the chaos soak). kbs peers turn it off."""
+    ep = loopback(free_port())
+    proc = subprocess.Popen([sys.executable, "-c", PEER, ep])
+    try:
+        with open_session(connect=[ep]) as s:
+            assert wait_alive(s, "sim", timeout=10)
+            facts = [f"fact{i}(a,b)" for i in range(5000)]  # about 60 KB
+            for _ in range(3):
+                replies = list(
+                    s.get(keys.infer("t"), payload=p.InferRequest(facts=facts).encode(), timeout=5)
+                )
+                assert p.decode(replies[0].ok.payload.to_bytes(), p.InferReply).result == {
+                    "n": 5000
+                }
+            assert _zenoh_shm_maps(proc.pid) == [] and _zenoh_shm_maps(os.getpid()) == []
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
