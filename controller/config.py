@@ -61,10 +61,16 @@ class Safety:
     upright_deg: float = 3.0
     max_decision_age_s: float | None = None
     #: realtime, on a decision too old or none for 3 periods while the reasoner's token is
-    #: there: ``step`` (a slow reasoner paces the task: each decision moves the robot for about
-    #: one reasoner period, then it holds still until the next; see ``controller.loop``),
-    #: ``posture`` (as for a lost reasoner) or ``hold`` (stand still until a fresh decision)
+    #: there: ``step`` (a slow reasoner paces the task: each decision moves the robot a bounded
+    #: step, then it holds still until the next; see ``controller.loop``), ``posture`` (as for
+    #: a lost reasoner) or ``hold`` (stand still until a fresh decision)
     old_decision: str = "step"
+    #: ``step``: the most a task frame may have turned (rad) or moved (m) since the facts of an
+    #: old decision while it is followed. In distance, not time: a slow primitive (tilting at
+    #: beta, 0.03 rad/s) may go on for seconds on facts that old, a fast one (gamma, 1 rad/s,
+    #: back towards upright) only for a few control periods, so it cannot turn past upright.
+    step_rad: float = 0.2
+    step_m: float = 0.01
 
 
 def _safety(raw: dict[str, Any], name: str) -> Safety:
@@ -81,7 +87,13 @@ def _safety(raw: dict[str, Any], name: str) -> Safety:
     old = str(raw.get("old_decision", "step"))
     if old not in OLD_DECISION:
         raise ValueError(f"task {name!r}, [safety].old_decision must be one of {OLD_DECISION}")
-    return Safety(tuple(posture), upright, None if age is None else float(age), old)
+    steps = {}
+    for key in ("step_rad", "step_m"):
+        if key in raw:
+            steps[key] = float(raw[key])
+            if not steps[key] > 0:
+                raise ValueError(f"task {name!r}, [safety].{key} must be positive")
+    return Safety(tuple(posture), upright, None if age is None else float(age), old, **steps)
 
 
 @dataclass(frozen=True)

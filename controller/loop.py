@@ -38,11 +38,13 @@ The rules it enforces:
   the sim waits for it, so sim time keeps close to wall time while stopped.
 - **Old decisions** (realtime): a decision whose facts are older than ``max_decision_age_s``
   is not followed as it is. With ``[safety].old_decision = "step"`` (the default) it moves the
-  robot only while the robot has moved less than ``STEP_PERIODS`` reasoner periods since its
-  facts, then the robot holds still (``running``, the reason in the status) until the next:
-  a reasoner k times slower than its period makes the task about k times slower, and each
-  decision moves the robot about as far as one on time would. ``posture`` and ``hold`` treat
-  an old decision as a lost reasoner or as a reason to stand still.
+  controlled frames half a step after it came, and no further than one step from where its
+  facts saw them (a step: ``[safety].step_rad`` of turn or ``step_m`` of travel, measured in
+  the states, :meth:`ControlLoop.step_left`), then the robot holds still (``running``, the reason in the status) until the
+  next. A slow reasoner so slows the task down, the more the faster its primitives move: a
+  slow tilt goes on nearly without pause, a fast tilt back comes in short steps that cannot
+  turn the source past upright on stale facts. ``posture`` and ``hold`` treat an old decision
+  as a lost reasoner or as a reason to stand still.
 - **Done**: the goal is reached, or the theory concluded no primitive for more than
   ``IDLE_DECISIONS`` decisions in a row with the source upright (the authors' controller stopped
   after 10 empty decisions; upright, so that a theory holding a pouring angle is not taken for
@@ -61,6 +63,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from controller.config import TaskConfig
 from controller.model import RobotModel
@@ -88,6 +91,9 @@ IDLE_DECISIONS = 10
 #: Realtime: the oldest decision acted on, in reasoner periods, unless the task's
 #: ``[safety].max_decision_age_s`` says otherwise.
 DECISION_AGE_PERIODS = 5.0
+#: Realtime: motion (in ``[safety]`` steps, 0.1 mm or 0.002 rad at the defaults) below which
+#: the robot counts as not having moved since a decision's facts (the done rule).
+STILL = 0.01
 #: Wall seconds the current sim epoch must have been silent before states of another epoch are
 #: followed (a restarted sim); meanwhile they are refused (a foreign publisher, a replay).
 SIM_SILENCE_S = 2.0
@@ -212,10 +218,11 @@ class ControlLoop:
         self.epoch = new_epoch()
         #: facts seq -> (wall time sent, sim time, ``moved``), sent in this epoch, not yet answered
         self._sent: dict[int, tuple[float, float, float]] = {}
-        #: sim seconds this run's commands moved the robot (a stop or a hold does not count)
+        #: realtime: how far the task's controlled frames moved in this run, in ``[safety]``
+        #: steps: each state adds the larger of a frame's turn over ``step_rad`` and its travel
+        #: over ``step_m`` since the state before (measured in the state, not commanded)
         self.moved = 0.0
-        #: (sim time, moving) of the command in force: it applies until the next state's
-        self._in_force: tuple[float, bool] | None = None
+        self._poses: list[pin.SE3] = []
         #: the sim epoch followed, the wall time its last state came, its last seq and t
         self._sim_epoch: str | None = None
         self._sim_seen = -math.inf
@@ -327,11 +334,8 @@ class ControlLoop:
             gripper_points(self.model, self.task),
         )
         t = float(state.t)
-        if self._in_force is not None:  # the command in force moved the robot until now
-            since, moving = self._in_force
-            if moving:
-                self.moved += max(0.0, t - since)
-            self._in_force = (t, moving)
+        if not self.opts.lockstep:
+            self._measure_motion(state)
         lp = self.progress
         reasoning = t + 1e-9 >= lp.next_facts_t
         self.pending = Pending(state, q, scene, reasoning)
@@ -453,7 +457,8 @@ class ControlLoop:
                 assert lp.decision is not None
                 limit = f"decisions older than {self.max_decision_age_s:.2f} s"
                 if self.task.safety.old_decision == "step":
-                    pace = f"{limit}: a step of {self._step_s:.2f} s on each"
+                    safety = self.task.safety
+                    pace = f"{limit}: a step of {safety.step_rad:g} rad or {safety.step_m:g} m each"
                     if self.step_left() <= 1e-9 and not self._finishing():  # hold until the next
                         self.servo.stop()
                         hold = f"{pace}, waiting for the next ({age:.2f} s old)"
@@ -474,7 +479,7 @@ class ControlLoop:
             if posture:  # the safe posture: e.g. turn the source back upright, then hold
                 hints = servo_hints(p.scene, self.semint, self.interp.memory)
                 res = self.servo.tick(p.q, posture, hints)
-                cmd = self._command(p.state, res.qdot, reason=f"safe posture: {why}", moving=True)
+                cmd = self._command(p.state, res.qdot, reason=f"safe posture: {why}")
             else:
                 self.servo.stop()
                 cmd = self._command(p.state, np.zeros(self.model.nv), stop=True, reason=why)
@@ -493,7 +498,7 @@ class ControlLoop:
             if prim not in self._unknown_logged:
                 self._unknown_logged.add(prim)
                 log.warning("unknown primitive %s in decision %d: ignored", prim, d.facts_seq)
-        cmd = self._command(p.state, res.qdot, moving=bool(d.perform))
+        cmd = self._command(p.state, res.qdot)
         status = None
         if p.reasoning or lp.phase != "running" or lp.reason != pace:
             status = self.status(t, "running", pace)
@@ -529,32 +534,51 @@ class ControlLoop:
             return f"no decision for {age:.2f} s (> {STALE_PERIODS:g} reasoner periods)"
         return ""
 
-    @property
-    def _step_s(self) -> float:
-        """Realtime, ``step``: how long an old decision moves the robot (sim seconds).
+    def _frame_poses(self, state: State) -> list[pin.SE3]:
+        """Where the task's controlled frames are in ``state``: a held object's centre (the
+        source's pose) or, for a frame without one, its arms' tool frames (the model holds
+        this state's joint positions). A tool frame would count a turn about the held object's
+        centre as travel too (the grasp's lever arm)."""
+        poses: list[pin.SE3] = []
+        for f in self.task.frames:
+            name = f.object
+            if name is not None and self.setup is not None:
+                name = {"source": self.setup.source, "destination": self.setup.destination}.get(
+                    name, name
+                )
+            pose = state.objects.get(name) if name is not None else None
+            if pose is not None:
+                poses.append(placement(pose))
+            else:
+                poses += [self.model.placement(self.model.tool_frames[a]) for a in f.arms]
+        return poses
 
-        Half of ``max_decision_age_s``: a slow reasoner takes its next facts when its last
-        decision goes out, before that decision's step, so the robot has moved at most one step
-        since a decision's facts when it comes and two when its own step ends: the motion a
-        decision stands for stays within the age limit. (A budget counted from the facts alone
-        made the steps alternate between a whole one and none.)
-        """
-        return 0.5 * self.max_decision_age_s
+    def _measure_motion(self, state: State) -> None:
+        """Add the controlled frames' motion since the last state to :attr:`moved`."""
+        safety = self.task.safety
+        poses = self._frame_poses(state)
+        for old, new in zip(self._poses, poses, strict=False):
+            turn = float(np.linalg.norm(pin.log3(old.rotation.T @ new.rotation)))
+            travel = float(np.linalg.norm(new.translation - old.translation))
+            self.moved += max(turn / safety.step_rad, travel / safety.step_m)
+        self._poses = poses
 
     def step_left(self) -> float:
-        """Realtime, ``step``: sim seconds the current (old) decision may still move the robot.
+        """Realtime, ``step``: how far (in steps) the current, old decision may still move.
 
-        ``_step_s`` less its motion since it came, and none when the robot had already moved
-        more than ``_step_s`` since its facts when it came (half a control period of slack):
-        an old decision moves the robot only as far as its facts can still tell; the time the
-        robot stood still does not count, the facts still say where it is.
+        Half a step after it came, and at most one step since its facts. A slow reasoner takes
+        its next facts when its last decision goes out, before that decision's step: a decision
+        then comes with about half a step of motion since its facts and makes about half a step
+        of its own, and the motion it stands for stays within one step. (A budget counted from
+        the facts alone made the steps alternate between a whole one and none.) The time the
+        robot stood still does not count: the facts still say where it is.
         """
         lp = self.progress
         if lp.decision_facts is None:
             return 0.0
-        if lp.decision_moved - lp.decision_facts[2] > self._step_s + 0.5 * self.dt:
-            return 0.0
-        return self._step_s - (self.moved - lp.decision_moved)
+        return min(
+            0.5 - (self.moved - lp.decision_moved), 1.0 - (self.moved - lp.decision_facts[2])
+        )
 
     def _finishing(self) -> bool:
         """The done rule: settled (the goal reached, or idle with the source upright), and the
@@ -568,7 +592,7 @@ class ControlLoop:
         if d.facts_seq == lp.facts_seq:
             return True
         facts = lp.decision_facts
-        return not self.opts.lockstep and facts is not None and self.moved <= facts[2]
+        return not self.opts.lockstep and facts is not None and self.moved - facts[2] <= STILL
 
     def decision_age(self, t: float) -> float:
         """How old the facts the current decision answers are, on the controller's clock (s).
@@ -667,7 +691,7 @@ class ControlLoop:
         self.epoch = new_epoch()  # answers to the old run's facts are refused from now on
         self._sent.clear()
         self._sim_last = None
-        self.moved, self._in_force = 0.0, None
+        self.moved, self._poses = 0.0, []
 
     # --- one state, inside ---------------------------------------------------------------------
 
@@ -726,13 +750,8 @@ class ControlLoop:
         stop: bool = False,
         done: bool = False,
         reason: str = "",
-        moving: bool = False,
     ) -> Command:
-        """The command answering ``state`` (remembered: a repeat of the state gets it again).
-
-        ``moving``: it drives primitives (a decision's or the posture's); its time counts in
-        :attr:`moved` until the next state.
-        """
+        """The command answering ``state`` (remembered: a repeat of the state gets it again)."""
         self.progress.command_seq += 1
         cmd = Command(
             robot=self.opts.robot,
@@ -747,7 +766,6 @@ class ControlLoop:
             epoch=state.epoch,
         )
         self._answered = cmd
-        self._in_force = (float(state.t), moving and not stop)
         return cmd
 
     def _finish(self, state: State, scene: Scene) -> Step:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import subprocess
 import sys
 
@@ -38,7 +37,9 @@ DT = 0.02  # 50 Hz: a reasoning tick (10 Hz) every 5 states
 class Rig:
     """A loop with a reasoner alive, and the states of its scene (cup in the right hand)."""
 
-    def __init__(self, model, q, lockstep=False, upright=False, in_bowl=0, posture=False, **opts):
+    def __init__(
+        self, model, q, lockstep=False, upright=False, in_bowl=0, posture=False, moves=False, **opts
+    ):
         model.update(q)
         hand = model.placement(model.tool_frames["right"])
         if upright:
@@ -47,6 +48,8 @@ class Rig:
             self.cup = hand * pin.SE3(np.eye(3), np.array([0.0, 0, -0.08]))
         self.bowl = self.cup.translation + np.array([0.05, 0.3, -0.3])
         self.model, self.q, self.lockstep, self.in_bowl = model, q, lockstep, in_bowl
+        #: the joints follow each command for one period, the cup with the hand (else they stand)
+        self.moves, self._grasp = moves, hand.inverse() * self.cup
         task = load_task("pour")
         if not posture:  # the safe stop alone: zero velocity (the posture's tests turn it on)
             task = dataclasses.replace(task, safety=Safety())
@@ -62,6 +65,9 @@ class Rig:
     def state(self, seq, in_bowl=None):
         """State ``seq`` at sim time ``seq * DT``."""
         n = self.in_bowl if in_bowl is None else in_bowl
+        if self.moves:
+            self.model.update(self.q)
+            self.cup = self.model.placement(self.model.tool_frames["right"]) * self._grasp
         return make_state(
             self.model, self.q, seq, seq * DT, self.cup, self.bowl, n, lockstep=self.lockstep
         )
@@ -70,7 +76,10 @@ class Rig:
         """One state that needs no wait, from arrival to command: (first step, command step)."""
         first = self.loop.on_state(self.state(seq, in_bowl), now)
         assert not self.loop.waiting(now)
-        return first, self.loop.command(now)
+        last = self.loop.command(now)
+        if self.moves and last.command is not None:
+            self.q = self.q + np.asarray(last.command.qd) * DT
+        return first, last
 
 
 @pytest.fixture()
@@ -244,7 +253,8 @@ def test_lockstep_wait_ends_at_once_when_the_reasoner_goes(lockstep):
 # --- the done rule -------------------------------------------------------------------------------
 
 
-def test_done_when_the_goal_is_reached_and_the_latest_decision_has_no_primitive(rig):
+def test_done_when_the_goal_is_reached_and_the_latest_decision_has_no_primitive(pr2, hold_q):
+    rig = Rig(pr2, hold_q(pr2), moves=True)  # moving up since facts 1: a decision on them is old
     rig.answer(0)
     rig.loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.0)
     for k in range(1, 5):
@@ -495,6 +505,12 @@ def test_the_safe_posture_is_each_tasks_own():
     )
     with pytest.raises(ValueError, match="max_decision_age_s"):
         parse_task({**raw, "safety": {"max_decision_age_s": 0}})
+    stepped = parse_task({**raw, "safety": {"step_rad": 0.1, "step_m": 0.02}}).safety
+    assert (stepped.step_rad, stepped.step_m, stepped.old_decision) == (0.1, 0.02, "step")
+    with pytest.raises(ValueError, match="step_m must be positive"):
+        parse_task({**raw, "safety": {"step_m": -1}})
+    with pytest.raises(ValueError, match="old_decision must be one of"):
+        parse_task({**raw, "safety": {"old_decision": "run"}})
 
 
 def with_old_decision(rig: Rig, old: str) -> Rig:
@@ -536,52 +552,97 @@ def test_realtime_acts_only_on_decisions_within_their_age(rig):
     assert stopped(late, "s old")
 
 
-def test_a_slow_reasoner_paces_the_robot_a_step_on_each_decision(rig):
-    """O8, the default ``step``: a decision older than the limit moves the robot for half the
-    limit after it came if the robot moved at most that long since its facts, then the robot
-    holds (running, not a safe stop) until the next; a silence of 3 times its own pace is a lost
-    reasoner (before: a decision too old was never acted on, and a reasoner of 0.5 s a cycle
-    never poured a particle)."""
+def test_a_slow_reasoner_paces_the_robot_a_step_on_each_decision(pr2, hold_q):
+    """O8, the default ``step``: a decision older than the limit moves the tool frames half a
+    step after it came and at most one step from where its facts saw them (a step: ``step_m``
+    of travel or ``step_rad`` of turn, measured from the joints), then the robot holds (running,
+    not a safe stop) until the next; a silence of 3 times its own pace is a lost reasoner
+    (before: a decision too old was never acted on, and a reasoner of 0.5 s a cycle never
+    poured a particle)."""
+    rig = Rig(pr2, hold_q(pr2), moves=True)
     loop = rig.loop
-    assert loop.task.safety.old_decision == "step"
-    step_s = 0.5 * DECISION_AGE_PERIODS / 10.0  # half the age limit: 0.25 s
-    n = math.ceil(step_s / DT - 1e-9)  # states a step lasts
+    safety = loop.task.safety
+    assert safety.old_decision == "step" and (safety.step_m, safety.step_rad) == (0.01, 0.2)
+    pace = "decisions older than 0.50 s: a step of 0.2 rad or 0.01 m each"
 
-    def states(k0: int, k1: int, now: float) -> list[bool]:
+    def run(k0: int, k1: int, now: float) -> list[bool]:
         return [moving(rig.answer(k, now=now)[1]) for k in range(k0, k1)]
+
+    def one_step(moves: list[bool]) -> int:
+        """How many states a step moved: all at the start, then none."""
+        n = moves.index(False) if False in moves else len(moves)
+        assert moves == [True] * n + [False] * (len(moves) - n), moves
+        return n
 
     first, _ = rig.answer(0, now=100.0)  # facts 1 at sim time 0, nothing moved yet
     assert first.facts.seq == 1 and loop.moved == 0.0
     loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 101.0)  # answered 1 s later
     _, one = rig.answer(1, now=101.0)
-    pace = f"decisions older than 0.50 s: a step of {step_s:.2f} s on each"
     assert moving(one) and (one.status.phase, one.status.reason) == ("running", pace)
-    assert states(2, n + 1, 101.0) == [True] * (n - 1)
-    _, held = rig.answer(n + 1, now=101.0)
+    n = one_step([True] + run(2, 60, 101.0))
+    assert 10 < n < 55  # 5 mm at up to 0.02 m/s: at least 0.25 s, with the ramp up
+    assert loop.moved == pytest.approx(0.5, abs=0.1)  # half a step, and a state's motion
+    _, held = rig.answer(60, now=101.0)
     assert stopped(held, f"{pace}, waiting for the next") and loop.progress.phase == "running"
-    assert states(n + 2, 20, 101.0) == [False] * (18 - n)
-    moved = loop.moved
-    assert moved == pytest.approx(n * DT)
-    # facts 4 (state 15) came after that step: a whole step again
-    loop.on_decision(rig.decision(4, ["moveUp(cup)"]), 102.0)
-    assert loop.step_left() == pytest.approx(step_s)
-    assert states(20, 40, 102.0) == [True] * n + [False] * (20 - n)
-    # facts 6 (state 25) were taken during that step (0.16 s of motion since): still a step
-    loop.on_decision(rig.decision(6, ["moveUp(cup)"]), 103.0)
-    assert loop.step_left() == pytest.approx(step_s)
-    assert states(40, 60, 103.0) == [True] * n + [False] * (20 - n)
-    # facts 7 (state 30): the robot moved 0.32 s since, more than a step: it holds
-    loop.on_decision(rig.decision(7, ["moveUp(cup)"]), 104.0)
-    assert loop.step_left() == 0.0
-    assert stopped(rig.answer(60, now=104.0)[1], "waiting for the next")
-    # a slow reasoner (its pace: facts 7 answered 2 s after they went out) is not lost
+    # facts taken after that step (state 60, facts 13): half a step again
+    loop.on_decision(rig.decision(13, ["moveUp(cup)"]), 102.0)
+    assert loop.step_left() == pytest.approx(0.5)
+    before = loop.moved
+    one_step(run(61, 121, 102.0))
+    assert loop.moved - before == pytest.approx(0.5, abs=0.1)
+    # facts taken during that step (state 65, facts 14): only the rest of one step from them
+    behind = loop.moved - loop._sent[14][2]
+    assert 0.2 < behind < 0.6
+    loop.on_decision(rig.decision(14, ["moveUp(cup)"]), 103.0)
+    assert loop.step_left() == pytest.approx(min(0.5, 1.0 - behind))
+    one_step(run(121, 181, 103.0))
+    assert stopped(rig.answer(181, now=103.0)[1], "waiting for the next")
+    # a slow reasoner (its pace: facts 14 answered 1 s after they went out) is not lost
     # before 3 times its pace: a hold...
-    _, waiting = rig.answer(61, now=109.9)
+    _, waiting = rig.answer(182, now=105.9)
     assert stopped(waiting, "waiting for the next") and loop.progress.phase == "running"
-    _, lost = rig.answer(62, now=110.1)  # ...then the task's safe stop (here: none, hold)
-    assert stopped(lost, "no decision for 6.10 s (> 3 times its 2.00 s)")
+    _, lost = rig.answer(183, now=106.1)  # ...then the task's safe stop (here: none, hold)
+    assert stopped(lost, "no decision for 3.10 s (> 3 times its 1.00 s)")
     assert lost.status.phase == "safe_stop"
-    assert lost.status.reason == "no decision for more than 3 times its 2.00 s"
+    assert lost.status.reason == "no decision for more than 3 times its 1.00 s"
+
+
+def test_a_decision_grown_old_moves_no_further_than_a_step_from_its_facts(pr2, hold_q):
+    """Followed while young (its facts at most 0.5 s old), then old: a decision that has moved
+    the frame more than half a step since it came moves no more."""
+    rig = Rig(pr2, hold_q(pr2), moves=True)
+    rig.answer(0, now=0.0)
+    rig.loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 0.0)  # answered at once
+    moves = [moving(rig.answer(k, now=0.0)[1]) for k in range(1, 80)]
+    n = moves.index(False)
+    assert moves == [True] * n + [False] * (79 - n)
+    assert n == 25 and 0.5 < rig.loop.moved < 1.1  # young for 25 states (0.5 s)
+    assert rig.loop.step_left() < 0.0
+
+
+def test_an_old_decision_steps_in_distance_so_a_fast_tilt_back_cannot_turn_past_upright(
+    pr2, hold_q
+):
+    """A step is a distance: an old decision to tilt at beta (0.03 rad/s) goes on for seconds,
+    one to tilt back at gamma (1 rad/s) for a few control periods. (Followed for the 0.6 s of a
+    slow reasoner's cycle, a stale decreaseTilting turned the cup 34 degrees past upright and
+    dumped 119 particles.)"""
+    for primitive in ("increaseTilting(cup)", "decreaseTilting(cup)"):
+        rig = Rig(pr2, hold_q(pr2), moves=True)
+        rig.answer(0, now=0.0)
+        rig.loop.on_decision(rig.decision(1, [primitive]), 1.0)
+        hand = pr2.tool_frames["right"]
+        pr2.update(rig.q)
+        start = pr2.placement(hand).rotation
+        moves = [moving(rig.answer(k, now=1.0)[1]) for k in range(1, 51)]
+        pr2.update(rig.q)
+        turn = float(np.linalg.norm(pin.log3(start.T @ pr2.placement(hand).rotation)))
+        if primitive.startswith("increase"):
+            assert all(moves) and turn < 0.1  # 1 s at 0.03 rad/s, and still going
+        else:
+            n = moves.index(False)
+            assert moves == [True] * n + [False] * (50 - n) and n < 20
+            assert 0.08 < turn < 0.2  # half a step, not the 1 rad of a second at gamma
 
 
 def test_a_slow_empty_decision_on_facts_the_robot_has_not_moved_since_ends_the_task(rig):
@@ -592,7 +653,7 @@ def test_a_slow_empty_decision_on_facts_the_robot_has_not_moved_since_ends_the_t
     assert "goalReached(bowl)" in first.facts.facts
     for k in range(1, 8):
         rig.answer(k, now=0.02 * k, in_bowl=40)  # facts 2 at state 5, no decision: stopped
-    assert rig.loop.progress.facts_seq == 2 and rig.loop.moved == 0.0
+    assert rig.loop.progress.facts_seq == 2 and rig.loop.moved < 0.01
     rig.loop.on_decision(rig.decision(1, []), 1.0)
     _, done = rig.answer(8, now=1.0, in_bowl=40)
     assert done.done and done.status.phase == "done"
