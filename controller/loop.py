@@ -40,8 +40,8 @@ The rules it enforces:
   is not followed as it is. With ``[safety].old_decision = "step"`` (the default) it moves the
   controlled frames half a step after it came, and no further than one step from where its
   facts saw them (a step: ``[safety].step_rad`` of turn or ``step_m`` of travel, measured in
-  the states, :meth:`ControlLoop.step_left`), then the robot holds still (``running``, the reason in the status) until the
-  next. A slow reasoner so slows the task down, the more the faster its primitives move: a
+  the states, :meth:`ControlLoop.step_left`), then the robot holds still (``running``, the
+  reason in the status) until the next. A slow reasoner so slows the task down, the more the faster its primitives move: a
   slow tilt goes on nearly without pause, a fast tilt back comes in short steps that cannot
   turn the source past upright on stale facts. ``posture`` and ``hold`` treat an old decision
   as a lost reasoner or as a reason to stand still.
