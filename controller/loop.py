@@ -41,10 +41,10 @@ The rules it enforces:
   controlled frames half a step after it came, and no further than one step from where its
   facts saw them (a step: ``[safety].step_rad`` of turn or ``step_m`` of travel, measured in
   the states, :meth:`ControlLoop.step_left`), then the robot holds still (``running``, the
-  reason in the status) until the next. A slow reasoner so slows the task down, the more the faster its primitives move: a
-  slow tilt goes on nearly without pause, a fast tilt back comes in short steps that cannot
-  turn the source past upright on stale facts. ``posture`` and ``hold`` treat an old decision
-  as a lost reasoner or as a reason to stand still.
+  reason in the status) until the next. A slow reasoner so slows the task down, the more the
+  faster its primitives move: a slow tilt goes on nearly without pause, a fast tilt back comes
+  in short steps that cannot turn the source past upright on stale facts. ``posture`` and
+  ``hold`` treat an old decision as a lost reasoner or as a reason to stand still.
 - **Done**: the goal is reached, or the theory concluded no primitive for more than
   ``IDLE_DECISIONS`` decisions in a row with the source upright (the authors' controller stopped
   after 10 empty decisions; upright, so that a theory holding a pouring angle is not taken for
