@@ -3,9 +3,9 @@
 The issue's case: `theories/pour.dfl` with 40,000 irrelevant chain rules appended (0.4 s to 2 s
 a cycle, machine-dependent), realtime, goal 10, seed 4. Before, the robot acted on stale
 decisions and put 126 of 140 particles on the table; then (decisions too old were never acted
-on) it poured nothing until the time budget. Now each old decision moves the robot one step
-and it holds until the next: the task ends, slower, with no more spilled than a normal run of
-the same seed (run here too, the same way).
+on) it poured nothing until the time budget. Now each old decision moves the cup half a step
+(0.1 rad or 5 mm) and the robot holds until the next: the task ends, slower, with no more
+spilled than a normal run of the same seed (run here too, the same way).
 """
 
 from __future__ import annotations
