@@ -13,7 +13,10 @@
   rest until then) and is off in lockstep, where the sim waits for every command anyway.
 
 A command is refused (logged with its reason, robot stopped) when it does not decode, names
-another robot, unknown joints, or carries NaN/inf or speeds far above the joint limits.
+another robot, unknown joints, or carries NaN/inf or speeds far above the joint limits. A
+command whose ``epoch`` is set and is not this sim's (it answers another sim's states: a foreign
+controller, a replay) is ignored: it answers no state, moves nothing and does not feed the
+watchdog (logged once a second).
 Liveliness token ``kbs/alive/sim/<robot>``. SIGTERM/SIGINT end the loop; the session is closed by
 the caller's ``with``. Commands are read from a Zenoh FIFO channel on the main loop, in the order
 they came (``protocol.channels``): none may be dropped or reordered, in lockstep least of all.
@@ -154,7 +157,11 @@ class SimService:
         self.done = False
         self.refused = 0
         self.watchdog = False  # realtime: the robot is held still for want of commands
-        self._last_command: float | None = None  # wall time of the last command (monotonic)
+        #: wall time (monotonic) of the last command of this sim's epoch and robot: the
+        #: watchdog's clock (a foreign or unreadable command does not keep the robot moving)
+        self._last_command: float | None = None
+        self.foreign = 0  # commands of another epoch, ignored
+        self._foreign_logged = -1e9
         self._seq_at_command = 0  # the state seq when the last command came
         self._status_pub = session.declare_publisher(
             keys.sim_status(opts.robot), encoding=encoding("kbs.SimStatus")
@@ -179,12 +186,24 @@ class SimService:
             stale = self.opts.lockstep and seq is not None and seq != self.seq
             self._refuse(f"undecodable command ({msg.code}: {msg})", hold=not stale)
             return seq
+        if msg.epoch and msg.epoch != EPOCH:  # answers another sim's states: not ours to apply
+            self.foreign += 1
+            now = time.monotonic()
+            if now - self._foreign_logged >= 1.0:
+                self._foreign_logged = now
+                log.warning(
+                    "ignored a command of epoch %r, not this sim's (%d so far)",
+                    msg.epoch,
+                    self.foreign,
+                )
+            return None
         if self.opts.lockstep and msg.state_seq != self.seq:
             log.debug("ignored a command for state %d (now %d)", msg.state_seq, self.seq)
             return None
         if msg.robot != self.opts.robot:
             self._refuse(f"command for robot {msg.robot!r}, this sim runs {self.opts.robot!r}")
             return msg.state_seq
+        self._last_command, self._seq_at_command = time.monotonic(), self.seq
         if msg.stop or msg.done:
             self.world.hold()
             self.done = self.done or msg.done
@@ -211,7 +230,6 @@ class SimService:
         """Apply every waiting command in order; True if one answered the current state."""
         hit = False
         for sample in drain(self._cmd_sub.handler):
-            self._last_command, self._seq_at_command = time.monotonic(), self.seq
             hit = self._handle(payload_bytes(sample)) or hit
         return hit
 

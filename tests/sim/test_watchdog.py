@@ -10,6 +10,7 @@ import statistics
 import time
 
 import numpy as np
+import pytest
 
 from protocol import SimStatus, decode, keys
 
@@ -137,3 +138,21 @@ def test_a_sim_slower_than_the_timeout_is_no_reason_to_hold_the_robot() -> None:
     svc._last_command, svc._seq_at_command = time.monotonic(), svc.seq  # a command came
     svc._watch_commands()
     assert not svc.watchdog and not svc._status_pub.sent[-1].watchdog
+
+
+def test_a_command_of_another_epoch_moves_nothing_and_answers_no_state(start_sim) -> None:
+    """A command whose epoch is not the sim's (a foreign controller's, a replay) is ignored: in
+    lockstep it does not answer the state (the sim waits for its own controller); before, any
+    msgpack-valid command for the state's seq moved the robot."""
+    sim = start_sim(["--scene", "pour", "--robot", "pr2"])
+    st = sim.next_state()
+    qd = np.zeros(len(st.joint_names))
+    qd[1] = 0.1
+    sim.command(st, qd, epoch="f" * 16)  # not this sim's
+    with pytest.raises(AssertionError, match="no state from the sim"):
+        sim.next_state(timeout=1.5)  # the sim still waits: the foreign command answered nothing
+    sim.command(st, np.zeros_like(qd), epoch=st.epoch)  # its own controller's answer
+    nxt = sim.next_state()
+    assert nxt.seq == st.seq + 1 and abs(nxt.qd[1]) < 1e-6  # the foreign speed never applied
+    code, err = sim.terminate()
+    assert code == 0 and "ignored a command of epoch 'ffffffffffffffff'" in err, err
