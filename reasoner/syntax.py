@@ -186,7 +186,9 @@ class ParsedTheory:
 # Fast path: one regular expression per well-formed line.
 
 _NAME = r"[^\W\d]\w*|\d\w*"  # a word; predicates and labels may start with a digit (`18b`)
-_TERM = r"\??[\w.]+"
+#: An argument: ``?var``, or a constant of word characters and dots with ``:`` or ``-`` inside
+#: (silkie's WordNet-style ``dfl:plastic_cup.n.wn.artifact``, ``x-1``), never at its ends.
+_TERM = r"\?[\w.]+|[\w.]+(?:[:-][\w.]+)*"
 _LIT = rf"-?\s*(?:{_NAME})(?:\s*\(\s*(?:{_TERM}(?:\s*,\s*{_TERM})*)?\s*\))?"
 _RULE_RE = re.compile(
     rf"\s*(?:([\w.]+)\s*:)?\s*((?:{_LIT})(?:\s*,\s*(?:{_LIT}))*)?\s*(->|=>|~>)\s*({_LIT})\s*\Z"
@@ -222,13 +224,35 @@ class _LineError(Exception):
 
 
 def _tokenize(line: str) -> list[tuple[str, str, int]]:
-    """(kind, text, 1-based column) tokens; operator runs are split into arrows and negations."""
+    """(kind, text, 1-based column) tokens; operator runs are split into arrows and negations.
+
+    Between parentheses a ``:`` or ``-`` with a name straight before and after it (no space) is
+    part of one constant (``dfl:cup.n.wn.artifact``); elsewhere ``:`` ends a label and ``-``
+    negates.
+    """
     out: list[tuple[str, str, int]] = []
+    depth = 0
     for m in _TOKEN_RE.finditer(line):
         kind = m.lastgroup
         text = m.group()
         col = m.start() + 1
         if kind == "ws":
+            continue
+        if kind == "lp":
+            depth += 1
+        elif kind == "rp":
+            depth = max(0, depth - 1)
+        if (
+            depth > 0
+            and kind == "name"
+            and len(out) >= 2
+            and out[-1][0] in ("colon", "neg")
+            and out[-2][0] == "name"
+            and out[-1][2] == out[-2][2] + len(out[-2][1])
+            and col == out[-1][2] + 1
+        ):
+            joint = out[-2][1] + out[-1][1] + text
+            out[-2:] = [("name", joint, out[-2][2])]
             continue
         if kind == "sym":
             out.extend(_split_symbols(text, col, line, m.end()))

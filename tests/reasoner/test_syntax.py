@@ -218,3 +218,40 @@ def test_not_utf8_names_line_column_and_byte():
     (d,) = exc.value.diagnostics
     assert (d.line, d.col) == (2, 9) and "U+D800" in d.message
     check_text("r: => é\n", "t.dfl")
+
+
+SILKIE_STYLE = """\
+# facts in the style of silkie's examples: WordNet-style constants with ':' and '.', and '-'
+-> isA(plasticCup, dfl:plastic_cup.n.wn.artifact)
+-> isA(gasStove, dfl:gas_oven.n.wn.artifact..domestic)
+-> hasConstituent(dfl:plastic_cup.n.wn.artifact, dfl:plastic.n.wn.substance)
+-> near(cup-1, bowl-2)
+r1: isA(?x, ?t), hasConstituent(?t, dfl:plastic.n.wn.substance) => meltable(?x)
+r2:isA(?x, dfl:gas_oven.n.wn.artifact..domestic) => hot(?x)
+r3 : near(?a, ?b) => -far(?a,?b)
+"""
+
+
+def test_constants_with_colons_dots_and_hyphens_inside_read_as_silkie_writes_them():
+    """Before: `expected ',' or ')' after argument, found ':'` on silkie's own examples."""
+    from reasoner import parse_theory_text
+
+    theory = parse_theory_text(SILKIE_STYLE, "silkie.dfl")
+    plus = set(theory.reason().to_json()["+d"])
+    assert {"meltable(plasticCup)", "hot(gasStove)", "-far(cup-1,bowl-2)"} <= plus
+    assert "isA(gasStove,dfl:gas_oven.n.wn.artifact..domestic)" in plus
+    # the slow path (a line with an error elsewhere goes through it) reads them the same
+    from reasoner.syntax import _tokenize
+
+    toks = _tokenize("r1: p(dfl:a.n, x-1) => -q(dfl:a.n)")
+    assert [t for k, t, _ in toks if k == "name"] == ["r1", "p", "dfl:a.n", "x-1", "q", "dfl:a.n"]
+    assert [k for k, _, _ in toks][:2] == ["name", "colon"]  # the label's colon stays one
+
+
+@pytest.mark.parametrize(
+    ("line", "col"),
+    [("-> isA(a, dfl:)", 14), ("-> isA(a, :x)", 11), ("-> isA(a, x-)", 12), ("-> p(?x:y)", 8)],
+)
+def test_a_colon_or_hyphen_at_either_end_of_a_constant_is_still_an_error(line, col):
+    errs = errors_of(f"{line}\n")
+    assert len(errs) == 1 and errs[0].startswith(f"bad.dfl:1:{col}: "), errs
