@@ -188,7 +188,7 @@ class ParsedTheory:
 _NAME = r"[^\W\d]\w*|\d\w*"  # a word; predicates and labels may start with a digit (`18b`)
 #: An argument: ``?var``, or a constant of word characters and dots with ``:`` or ``-`` inside
 #: (silkie's WordNet-style ``dfl:plastic_cup.n.wn.artifact``, ``x-1``), never at its ends.
-_TERM = r"\?[\w.]+|[\w.]+(?:[:-][\w.]+)*"
+_TERM = r"(?:\?[\w.]+|[\w.]+(?:[:-][\w.]+)*)"
 _LIT = rf"-?\s*(?:{_NAME})(?:\s*\(\s*(?:{_TERM}(?:\s*,\s*{_TERM})*)?\s*\))?"
 _RULE_RE = re.compile(
     rf"\s*(?:([\w.]+)\s*:)?\s*((?:{_LIT})(?:\s*,\s*(?:{_LIT}))*)?\s*(->|=>|~>)\s*({_LIT})\s*\Z"

@@ -240,6 +240,13 @@ def test_constants_with_colons_dots_and_hyphens_inside_read_as_silkie_writes_the
     plus = set(theory.reason().to_json()["+d"])
     assert {"meltable(plasticCup)", "hot(gasStove)", "-far(cup-1,bowl-2)"} <= plus
     assert "isA(gasStove,dfl:gas_oven.n.wn.artifact..domestic)" in plus
+    # every such line takes the fast path (one regular expression; an ungrouped alternation in
+    # the argument pattern once sent them all down the slow one, some backtracking for minutes)
+    from reasoner.syntax import _RULE_RE
+
+    lines = [ln for ln in SILKIE_STYLE.splitlines() if ln and not ln.startswith("#")]
+    assert all(_RULE_RE.match(ln) for ln in lines), [ln for ln in lines if not _RULE_RE.match(ln)]
+    assert _RULE_RE.match("-> patientFor(dfl:saucepot.n.wn.artifact, dfl:hold.v.wn.contact)")
     # the slow path (a line with an error elsewhere goes through it) reads them the same
     from reasoner.syntax import _tokenize
 
