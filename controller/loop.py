@@ -540,12 +540,9 @@ class ControlLoop:
         this state's joint positions). A tool frame would count a turn about the held object's
         centre as travel too (the grasp's lever arm)."""
         poses: list[pin.SE3] = []
+        roles = self._roles()
         for f in self.task.frames:
-            name = f.object
-            if name is not None and self.setup is not None:
-                name = {"source": self.setup.source, "destination": self.setup.destination}.get(
-                    name, name
-                )
+            name = roles.get(f.object, f.object) if f.object is not None else None
             pose = state.objects.get(name) if name is not None else None
             if pose is not None:
                 poses.append(placement(pose))
@@ -628,8 +625,12 @@ class ControlLoop:
             self._posture_least = math.inf
             return ()
         self._posture_least = least
-        names = {"source": setup.source, "destination": setup.destination}
-        return tuple(prim.format(**names) for prim in safety.posture)
+        return tuple(prim.format(**self._roles()) for prim in safety.posture)
+
+    def _roles(self) -> dict[str, str]:
+        """The scene's object for each role name of the task config (none before the start)."""
+        setup = self.setup
+        return {} if setup is None else {"source": setup.source, "destination": setup.destination}
 
     def timing(self, t: float) -> dict[str, float]:
         """``Status.timing``: how fresh the decisions are (see :class:`protocol.Status`)."""
@@ -744,12 +745,7 @@ class ControlLoop:
         )
 
     def _command(
-        self,
-        state: State,
-        qd: np.ndarray,
-        stop: bool = False,
-        done: bool = False,
-        reason: str = "",
+        self, state: State, qd: np.ndarray, stop: bool = False, done: bool = False, reason: str = ""
     ) -> Command:
         """The command answering ``state`` (remembered: a repeat of the state gets it again)."""
         self.progress.command_seq += 1
