@@ -144,6 +144,20 @@ def _death_signal() -> Callable[[], None] | None:
     return lambda: prctl(1, sig)  # 1 = PR_SET_PDEATHSIG
 
 
+def child_env() -> dict[str, str]:
+    """The environment of a local child service: this one, minus the bus settings (the local
+    bus is self-contained), offscreen MuJoCo, unbuffered output for its log."""
+    from protocol.secure import ENV_IDENTITY, ENV_SECURE
+    from protocol.session import ENV_CONFIG
+
+    env = dict(os.environ)
+    for name in (ENV_CONFIG, ENV_SECURE, ENV_IDENTITY):
+        env.pop(name, None)
+    env.setdefault("MUJOCO_GL", "osmesa")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
 def _kbs(*args: str) -> list[str]:
     """Command line of a kbs subcommand in this interpreter's environment."""
     return [sys.executable, "-m", "kbs.cli", *args]
@@ -193,18 +207,11 @@ class Launcher:
     # -- processes ---------------------------------------------------------------------------
 
     def _start(self, endpoint: str) -> None:
-        from protocol.secure import ENV_IDENTITY, ENV_SECURE
-        from protocol.session import ENV_CONFIG
-
         log_dir = self.cfg.log_dir or Path(os.environ.get("TMPDIR", "/tmp")) / "kbs-runs"
         log_dir = log_dir / f"{self.cfg.task}-{self.cfg.seed}-{os.getpid()}-{int(time.time())}"
         log_dir.mkdir(parents=True, exist_ok=True)
         self.log_dir = log_dir
-        env = dict(os.environ)
-        for name in (ENV_CONFIG, ENV_SECURE, ENV_IDENTITY):
-            env.pop(name, None)  # the local bus is self-contained
-        env.setdefault("MUJOCO_GL", "osmesa")
-        env["PYTHONUNBUFFERED"] = "1"
+        env = child_env()
         die_with_us = _death_signal()
         for role, cmd in child_commands(self.cfg, endpoint).items():
             if role == "reasoner" and self.cfg.reasoner_endpoint is not None:

@@ -32,7 +32,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
-import os
 import random
 import re
 import shutil
@@ -46,7 +45,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from kbs.launcher import REPO, Launcher, RunConfig, RunResult, _death_signal, _kbs
+from kbs.launcher import REPO, Launcher, RunConfig, RunResult, _death_signal, _kbs, child_env
 
 #: The kinds of fault a schedule draws from.
 FAULT_KINDS = (
@@ -252,10 +251,7 @@ class _Reasoner:
         self.starts = 0
 
     def start(self) -> None:
-        env = dict(os.environ)
-        env["PYTHONUNBUFFERED"] = "1"
-        for name in ("ZENOH_CONFIG", "KBS_SECURE_DIR", "KBS_IDENTITY"):
-            env.pop(name, None)
+        env = child_env()
         cmd = _kbs("reasoner", "--theories", str(self.theories), "--listen", self.endpoint)
         self.starts += 1
         log = open(self.log_dir / f"reasoner-{self.starts}.log", "wb")  # noqa: SIM115
