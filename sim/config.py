@@ -9,6 +9,26 @@ metres, masses in kilograms, times in seconds.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
+
+
+def bounded(default: Any, lo: Any, hi: Any, **kw: Any) -> Any:
+    """A scene field settable from a scene file within [lo, hi] (``sim.scene_file`` checks it).
+
+    For a tuple, numbers bound every element and tuples each its own; ``kw`` goes into the
+    metadata too (``unit``; ``scalar``: a number stands for a tuple of that number).
+    """
+    return field(default=default, metadata={"range": (lo, hi), **kw})
+
+
+def choice(default: Any, *choices: Any) -> Any:
+    """A scene field settable from a scene file to one of ``choices``."""
+    return field(default=default, metadata={"choices": choices})
+
+
+def fixed(default: Any, why: str) -> Any:
+    """A config field a scene file may not set (``why`` says what sets it instead)."""
+    return field(default=default, metadata={"fixed": why})
 
 
 @dataclass(frozen=True)
@@ -34,88 +54,123 @@ class PhysicsConfig:
 class CupConfig:
     """An open cylinder-like container of ``sides`` box walls and a round bottom."""
 
-    inner_radius: float = 0.035
-    height: float = 0.16
-    wall: float = 0.0088
-    sides: int = 8
+    inner_radius: float = bounded(0.035, 0.02, 0.12, unit="m")
+    height: float = bounded(0.16, 0.05, 0.30, unit="m")
+    wall: float = bounded(0.0088, 0.004, 0.02, unit="m")
+    sides: int = bounded(8, 6, 24)
     #: bottom plate, thicker than the walls: falling particles hit it fastest
-    bottom: float = 0.03
+    bottom: float = bounded(0.03, 0.01, 0.05, unit="m")
 
 
 @dataclass(frozen=True)
 class ParticleConfig:
     """Spheres poured as the substance."""
 
-    count: int = 140
-    radius: float = 0.005
-    mass: float = 0.001
-    friction: float = 1.0
+    count: int = bounded(140, 1, 400)
+    radius: float = bounded(0.005, 0.0035, 0.008, unit="m")
+    mass: float = bounded(0.001, 0.0002, 0.005, unit="kg")
+    friction: float = bounded(1.0, 0.5, 3.0)
+
+
+@dataclass(frozen=True)
+class BottleConfig:
+    """The ``bottle`` variant's source: a cup body with a shoulder and a narrow neck on top.
+
+    Its inner radius, wall and bottom are the ``source`` cup's.
+    """
+
+    height: float = bounded(0.14, 0.08, 0.25, unit="m")
+    neck_radius: float = bounded(0.015, 0.01, 0.03, unit="m")
+    neck_height: float = bounded(0.05, 0.02, 0.10, unit="m")
+    sides: int = bounded(12, 6, 24)
+
+
+@dataclass(frozen=True)
+class WineglassConfig:
+    """The ``bottle`` variant's destination: a bowl on a stem (wall, bottom: ``destination``'s)."""
+
+    inner_radius: float = bounded(0.04, 0.02, 0.08, unit="m")
+    height: float = bounded(0.09, 0.05, 0.15, unit="m")
+    sides: int = bounded(12, 6, 24)
+    stem: float = bounded(0.1, 0.03, 0.15, unit="m")
 
 
 @dataclass(frozen=True)
 class PourConfig:
     """The pouring scene: source cup in the right gripper, destination cup on the table."""
 
-    seed: int = 0
+    seed: int = fixed(0, "--seed")
     source: CupConfig = field(default_factory=CupConfig)
     destination: CupConfig = field(
         default_factory=lambda: CupConfig(inner_radius=0.05, height=0.12)
     )
     particles: ParticleConfig = field(default_factory=ParticleConfig)
     #: horizontal distance of the source from the destination at the start, drawn uniformly
-    start_distance: tuple[float, float] = (0.5, 1.0)
+    start_distance: tuple[float, float] = bounded((0.5, 1.0), 0.3, 1.2, unit="m", scalar=True)
     #: +1 source starts left of the destination (+y), -1 right, 0 drawn from the seed
-    side: int = 0
+    side: int = choice(0, -1, 0, 1)
     #: height of the source cup's bottom above the destination's rim at the start
-    clearance: float = 0.08
+    clearance: float = bounded(0.08, 0.02, 0.20, unit="m")
     #: where the gripper holds the cup, as a fraction of its height from the bottom
-    grasp_height: float = 0.6
+    grasp_height: float = bounded(0.6, 0.3, 0.9)
     #: "cup" (the paper's pouring) or "bottle" (narrow-necked bottle into a wineglass)
-    variant: str = "cup"
-    goal: int = 40
+    variant: str = choice("cup", "cup", "bottle")
+    bottle: BottleConfig = field(default_factory=BottleConfig)
+    wineglass: WineglassConfig = field(default_factory=WineglassConfig)
+    #: the table (and the robot's start pose with it) this much higher than the default (m)
+    table_offset: float = bounded(0.0, -0.15, 0.15, unit="m")
+    goal: int = bounded(40, 1, 400)
 
 
 @dataclass(frozen=True)
 class DrainConfig:
     """Draining: a cuboid pot held in both PR2 grippers, 100 particles and one retained ball."""
 
-    seed: int = 0
+    seed: int = fixed(0, "--seed")
     #: inner half extents x (forward) and y (between the hands), and the inner depth (above the
     #: floor plate ``bottom``)
-    pot_inner: tuple[float, float, float] = (0.06, 0.09, 0.07)
-    wall: float = 0.0088
+    pot_inner: tuple[float, float, float] = bounded(
+        (0.06, 0.09, 0.07), (0.04, 0.05, 0.04), (0.10, 0.12, 0.12), unit="m"
+    )
+    wall: float = bounded(0.0088, 0.004, 0.02, unit="m")
     particles: ParticleConfig = field(default_factory=lambda: ParticleConfig(count=100))
-    bottom: float = 0.02
-    ball_radius: float = 0.015
-    ball_mass: float = 0.03
-    ball_friction: float = 3.0
+    bottom: float = bounded(0.02, 0.01, 0.05, unit="m")
+    ball_radius: float = bounded(0.015, 0.01, 0.03, unit="m")
+    ball_mass: float = bounded(0.03, 0.005, 0.1, unit="kg")
+    ball_friction: float = bounded(3.0, 0.5, 4.0)
     destination: CupConfig = field(
         default_factory=lambda: CupConfig(inner_radius=0.09, height=0.10, sides=12)
     )
-    start_distance: tuple[float, float] = (0.3, 0.5)
-    side: int = 0
-    clearance: float = 0.08
-    goal: int = 70
+    start_distance: tuple[float, float] = bounded((0.3, 0.5), 0.2, 1.0, unit="m", scalar=True)
+    side: int = choice(0, -1, 0, 1)
+    clearance: float = bounded(0.08, 0.02, 0.20, unit="m")
+    #: the table (and the pot's start height with it) this much higher than the default (m)
+    table_offset: float = bounded(0.0, -0.15, 0.15, unit="m")
+    goal: int = bounded(70, 1, 400)
 
 
 @dataclass(frozen=True)
 class ScrapeConfig:
     """Scraping: a cutting board held in one hand, sticky cubes, a bowl; the second hand pushes."""
 
-    seed: int = 0
+    seed: int = fixed(0, "--seed")
     #: board half extents: x across (width), y along (length, towards the bowl), z thickness
-    board: tuple[float, float, float] = (0.09, 0.18, 0.008)
-    cube_count: int = 4
-    cube_half: float = 0.012
-    cube_mass: float = 0.01
+    board: tuple[float, float, float] = bounded(
+        (0.09, 0.18, 0.008), (0.05, 0.10, 0.004), (0.15, 0.25, 0.02), unit="m"
+    )
+    cube_count: int = bounded(4, 1, 6)
+    cube_half: float = bounded(0.012, 0.008, 0.02, unit="m")
+    cube_mass: float = bounded(0.01, 0.002, 0.05, unit="kg")
     #: adhesion actuator gain (N at control 1) per cube: mu (m g cos a + F) > m g sin a holds a
     #: 10 g cube with mu 0.6 up to a vertical board for F > 0.16 N
-    adhesion_gain: float = 0.3
+    adhesion_gain: float = bounded(0.3, 0.05, 1.0, unit="N")
     bowl: CupConfig = field(
         default_factory=lambda: CupConfig(inner_radius=0.1, height=0.07, sides=12)
     )
-    clearance: float = 0.06
-    goal: int = 2
+    clearance: float = bounded(0.06, 0.02, 0.20, unit="m")
+    #: the table (and the board's start height with it) this much higher than the default (m)
+    table_offset: float = bounded(0.0, -0.15, 0.15, unit="m")
+    goal: int = bounded(2, 1, 6)
 
 
 SceneConfig = PourConfig | DrainConfig | ScrapeConfig

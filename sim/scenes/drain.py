@@ -34,7 +34,7 @@ def build(robot: RobotSpec, cfg: DrainConfig, physics: PhysicsConfig) -> World:
     dest = common.cup_container("bowl", d)
     grasp_z = 0.5 * pot.height
     grip_y = hy + t / 2
-    cx, cy, cz = POT_START
+    cx, cy, cz = POT_START[0], POT_START[1], POT_START[2] + cfg.table_offset
     targets = {
         "right": (np.array([cx, cy - grip_y, cz]), np.eye(3)),
         "left": (np.array([cx, cy + grip_y, cz]), np.eye(3)),

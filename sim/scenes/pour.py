@@ -26,20 +26,28 @@ TOOL_START = {"pr2": (0.6, -0.25, 0.9), "tiago": (0.6, -0.15, 0.9)}
 def _containers(cfg: PourConfig) -> tuple[Container, Container]:
     s, d = cfg.source, cfg.destination
     if cfg.variant == "bottle":
+        b, g = cfg.bottle, cfg.wineglass
         source = Container(
             "bottle",
             "bottle",
             "cup",
-            0.14,
+            b.height,
             s.wall,
             radius=s.inner_radius,
-            sides=12,
-            neck_radius=0.015,
-            neck_height=0.05,
+            sides=b.sides,
+            neck_radius=b.neck_radius,
+            neck_height=b.neck_height,
             bottom=s.bottom,
         )
         dest = Container(
-            "wineglass", "wineglass", "cup", 0.09, d.wall, radius=0.04, sides=12, bottom=d.bottom
+            "wineglass",
+            "wineglass",
+            "cup",
+            g.height,
+            d.wall,
+            radius=g.inner_radius,
+            sides=g.sides,
+            bottom=d.bottom,
         )
     elif cfg.variant == "cup":
         source = common.cup_container("cup", s)
@@ -56,7 +64,8 @@ def build(robot: RobotSpec, cfg: PourConfig, physics: PhysicsConfig) -> World:
     rng = np.random.default_rng(cfg.seed)
     source, dest = _containers(cfg)
     tool = robot.tool_frames["right"]
-    q_arm = common.arm_pose(robot, {"right": (np.array(TOOL_START[robot.name]), np.eye(3))})
+    start = np.array(TOOL_START[robot.name]) + np.array([0.0, 0.0, cfg.table_offset])
+    q_arm = common.arm_pose(robot, {"right": (start, np.eye(3))})
     q_arm, attach = common.neutral_wrist(robot, q_arm, "right")
     tool_pos, _ = common.tool_in_base(robot, q_arm, tool)
 
@@ -66,7 +75,7 @@ def build(robot: RobotSpec, cfg: PourConfig, physics: PhysicsConfig) -> World:
     dy = side * math.sqrt(dist**2 - dx**2)
     grasp_z = cfg.grasp_height * source.height
     src_bottom = tool_pos[2] - grasp_z
-    stem = 0.1 if cfg.variant == "bottle" else 0.0
+    stem = cfg.wineglass.stem if cfg.variant == "bottle" else 0.0
     table_top = src_bottom - cfg.clearance - dest.rim_height - stem
     dest_pos = np.array([0.0, 0.0, table_top + stem])
     base_xy = (dest_pos[0] + dx - tool_pos[0], dest_pos[1] + dy - tool_pos[1])

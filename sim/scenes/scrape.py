@@ -35,7 +35,7 @@ def build(robot: RobotSpec, cfg: ScrapeConfig, physics: PhysicsConfig) -> World:
         raise ValueError(f"scrape needs two arms; {robot.name} has only {list(robot.arm_joints)}")
     rng = np.random.default_rng(cfg.seed)
     bx, by, bz = cfg.board
-    hold = np.array(HOLD_START)
+    hold = np.array(HOLD_START) + np.array([0.0, 0.0, cfg.table_offset])
     board_local = np.array([0.0, by - 0.02, 0.0])  # board centre in the right tool frame
     board_top = hold[2] + bz
     push_y = hold[1] + 0.05  # pusher starts 3 cm in from the held end of the board
