@@ -108,10 +108,18 @@ def run_key(record: dict[str, Any]) -> tuple[Any, Any, Any]:
 
 
 def eval_doc(
-    task: str, theory: str, robot: str | None, records: list[dict[str, Any]], complete: bool
+    task: str,
+    theory: str,
+    robot: str | None,
+    records: list[dict[str, Any]],
+    complete: bool,
+    scene: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The eval JSON document: task, theory, robot (when known), complete, runs, summary."""
+    """The eval JSON document: task, theory, robot (when known), the scene (when not the
+    default: ``sim.scene_file.Scene.record``), complete, runs, summary."""
     head = {"task": task, "theory": theory, **({"robot": robot} if robot else {})}
+    if scene:
+        head["scene"] = scene
     return {**head, "complete": complete, "runs": records, "summary": summary(records)}
 
 
@@ -122,15 +130,17 @@ def save_json(
     records: list[dict[str, Any]],
     complete: bool = True,
     robot: str | None = None,
+    scene: dict[str, Any] | None = None,
 ) -> dict:
-    """Write the eval JSON file (task, theory, robot, runs, summary); ``complete`` false meanwhile.
+    """Write the eval JSON file (task, theory, robot, scene, runs, summary); ``complete`` false
+    meanwhile.
 
     Written through a temporary file and renamed, so a reader (or an interrupted eval) never
     finds half a file.
     """
     import json
 
-    doc = eval_doc(task, theory, robot, records, complete)
+    doc = eval_doc(task, theory, robot, records, complete, scene)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2, default=float))
     tmp.replace(path)
@@ -154,7 +164,8 @@ def merge(
     """One eval document from several ``(name, doc)`` of the same table; also the warnings.
 
     Long tables are run as several evaluations (a row each, or more runs a row later); their
-    files merge when task, theory and robot agree (a file without ``robot`` agrees with any)
+    files merge when task, theory, robot and scene agree (a file without ``robot`` agrees with
+    any; one without ``scene`` ran the default scene)
     and no (goal, friction, seed) appears twice: the same run counted twice would narrow the
     spread. An incomplete file (an interrupted eval) merges with a warning. ``robot`` names the
     robot of files written before evals recorded it (and must agree with those that do). Every
@@ -174,6 +185,11 @@ def merge(
                 raise MergeError(
                     f"{name}: {key} {doc.get(key)!r}, but {first_name} has {first.get(key)!r}"
                 )
+        if _overrides(doc) != _overrides(first):
+            raise MergeError(
+                f"{name}: scene {_overrides(doc) or 'default'}, but {first_name} has "
+                f"{_overrides(first) or 'default'}"
+            )
         if doc.get("robot") and doc["robot"] != robot:
             raise MergeError(f"{name}: robot {doc['robot']!r}, but another file has {robot!r}")
         if not doc.get("complete", True):
@@ -188,4 +204,11 @@ def merge(
             seen[key] = name
             records.append(rejudged(first["task"], r))
     records.sort(key=lambda r: (r["goal"], r["friction"] or 0.0, r["seed"]))
-    return eval_doc(first["task"], first["theory"], robot, records, not warnings), warnings
+    doc = eval_doc(first["task"], first["theory"], robot, records, not warnings, first.get("scene"))
+    return doc, warnings
+
+
+def _overrides(doc: dict[str, Any]) -> dict[str, Any]:
+    """What an eval file's scene changes (its file's name aside: the same overrides are the
+    same scene)."""
+    return dict((doc.get("scene") or {}).get("overrides") or {})

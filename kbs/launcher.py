@@ -86,6 +86,9 @@ class RunConfig:
     secure: Path | None = None
     #: realtime: the sim's command watchdog (``kbs sim --command-timeout``; None: its default)
     command_timeout: float | None = None
+    #: the scene as data (``sim.scene_file.Scene``: the file and the ``--set`` overrides), given
+    #: to the sim as the same flags; None: the task's default scene
+    scene: Any = None
     #: the endpoint of a reasoner already running (``kbs soak`` owns one across episodes): the
     #: launcher then starts only the sim and the controller, connected there, and waits for that
     #: reasoner's token as for its own (None: it starts a reasoner of its own, the default)
@@ -166,8 +169,10 @@ def _kbs(*args: str) -> list[str]:
 def child_commands(cfg: RunConfig, endpoint: str) -> dict[str, list[str]]:
     """The command line of each of the three services for one run."""
     mode = "--lockstep" if cfg.lockstep else "--realtime"
-    sim = ["sim", "--scene", cfg.task, "--robot", cfg.robot, "--seed", str(cfg.seed), mode]
+    sim = ["sim", "--task", cfg.task, "--robot", cfg.robot, "--seed", str(cfg.seed), mode]
     sim += ["--connect", endpoint]
+    if cfg.scene is not None:
+        sim += cfg.scene.args()
     if cfg.friction is not None:
         sim += ["--friction", str(cfg.friction)]
     if not cfg.lockstep and cfg.command_timeout is not None:

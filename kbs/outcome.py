@@ -41,8 +41,11 @@ def judge(task: str, rec: dict[str, Any]) -> bool:
     return bool(ok)
 
 
-def summarize(task: str, goal: float | None, result: RunResult) -> dict[str, Any]:
-    """One run as the flat record `kbs eval` stores and `kbs up` prints."""
+def summarize(
+    task: str, goal: float | None, result: RunResult, scene: Any = None
+) -> dict[str, Any]:
+    """One run as the flat record `kbs eval` stores and `kbs up` prints; with a ``scene``
+    (``sim.scene_file.Scene``) its file and overrides too, so the run can be repeated."""
     m = result.measures
     goal = float(goal if goal is not None else result.outcome.get("goal", DEFAULT_GOALS[task]))
     if task == "scrape":
@@ -69,6 +72,8 @@ def summarize(task: str, goal: float | None, result: RunResult) -> dict[str, Any
     }
     if result.ended == "crashed":  # which child died (only then: records stay comparable)
         rec["crashed"] = result.crashed
+    if scene is not None:  # only then: records of the default scene stay as they were
+        rec["scene"] = scene.record()
     rec["success"] = judge(task, rec)
     return rec
 
@@ -93,6 +98,18 @@ def format_outcome(task: str, rec: dict[str, Any]) -> str:
         )
     if rec.get("leaked"):
         lines.append(f"  {rec['leaked']:g} bodies leaked through walls (a physics failure)")
+    if rec.get("scene"):
+        sc = rec["scene"]
+        given = [f"--scene {sc['file']}"] if sc.get("file") else []
+        given += [f"--set {k}={_toml(v)}" for k, v in sc.get("overrides", {}).items()]
+        lines.append(f"  scene: {' '.join(given)}")
     if rec["message"] and rec["ended"] not in ("done",):
         lines.append(f"  {rec['message']}")
     return "\n".join(lines)
+
+
+def _toml(value: Any) -> str:
+    """A scene value as ``--set`` reads it back (strings quoted, arrays bracketed)."""
+    import json
+
+    return json.dumps(value) if not isinstance(value, float) else repr(value)

@@ -166,6 +166,48 @@ def episode_parent() -> argparse.ArgumentParser:
     return p
 
 
+def scene_parent() -> argparse.ArgumentParser:
+    """``--scene FILE`` and ``--set KEY=VALUE`` (repeatable): the scene as data (sim/scene_file.py).
+
+    The file first, then each ``--set`` in order; checked by :func:`scene_from_args` before
+    anything starts.
+    """
+    p = _parent()
+    g = p.add_argument_group("scene")
+    g.add_argument(
+        "--scene",
+        metavar="FILE",
+        help="scene file (TOML): fields of the task's scene config, e.g. [destination] "
+        "inner_radius = 0.07 (README, 'Scenes as data')",
+    )
+    g.add_argument(
+        "--set",
+        dest="set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set one scene field by its dotted key, after the file, e.g. --set "
+        "particles.count=200 (repeatable)",
+    )
+    return p
+
+
+def scene_from_args(command: str, task: str, args: argparse.Namespace) -> Any:
+    """The checked scene of ``--scene``/``--set`` (None when neither is given), or exit code 2
+    with every problem printed (file:line or the ``--set`` argument)."""
+    from sim.scene_file import SceneError, load_scene
+
+    file, sets = getattr(args, "scene", None), list(getattr(args, "set", None) or [])
+    if file is None and not sets:
+        return None
+    try:
+        return load_scene(task, file, sets)
+    except SceneError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        return fail(command, 2, f"bad scene ({len(exc.problems)} problem(s))")
+
+
 def add_on_off(
     parser: argparse.ArgumentParser,
     flag: str,

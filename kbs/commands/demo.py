@@ -33,21 +33,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo; exit 0 when the pour succeeded."""
+    from kbs.commands.common import scene_from_args
     from kbs.commands.up import config_from_args, print_event
     from kbs.launcher import REPO, Launcher
     from kbs.outcome import format_outcome, summarize
     from kbs.report import plot_fill, write_graphs
 
+    scene = scene_from_args("demo", "pour", args)
+    if isinstance(scene, int):
+        return scene
     out = args.out or REPO / "out" / f"demo-{time.strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     if args.video:  # a GIF needs no ffmpeg; OSMesa renders ~3 frames/s, so 2 fps
         args.record = str((out / "pour.gif").resolve())
-    cfg = config_from_args(args, "pour")
+    cfg = config_from_args(args, "pour", scene)
     if args.video:
         cfg.extra_sim_args = ("--record-fps", "2")
     print(f"kbs demo: the PR2 pours with theory {cfg.theory_name}; report in {out}", flush=True)
     result = Launcher(cfg, None if args.quiet else print_event).run()
-    rec = summarize("pour", cfg.goal, result)
+    rec = summarize("pour", cfg.goal, result, scene)
     print(format_outcome("pour", rec), flush=True)
     (out / "outcome.json").write_text(json.dumps({**rec, "decisions": result.decisions}, indent=2))
     if result.series:

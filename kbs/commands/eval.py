@@ -7,6 +7,7 @@ beside the paper's rows, CSV, plots, reasoning graphs at the paper's three stage
 
 Examples:
   kbs eval pour --goal 10,40,100 --friction 1,3 --runs 10 --json pour.json --report out/pour
+  kbs eval pour --theory pour_precise --scene scenes/wide-bowl.toml --runs 5
   kbs eval drain --goal 10,40,70,100 --runs 10 --theory drain_precise
 """
 
@@ -29,10 +30,10 @@ def _floats(text: str) -> list[float]:
 
 def parents() -> list[argparse.ArgumentParser]:
     """The shared flags of `kbs eval`: robot, theory and budgets as in `kbs up`."""
-    from kbs.commands.common import episode_parent, robot_parent
+    from kbs.commands.common import episode_parent, robot_parent, scene_parent
 
     # No clock flags: an eval runs lockstep always, so that every run reruns bit for bit.
-    return [robot_parent(), episode_parent()]
+    return [robot_parent(), episode_parent(), scene_parent()]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,7 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _resumed(args: argparse.Namespace, theory: str, planned: set[tuple]) -> list[dict]:
+def _resumed(
+    args: argparse.Namespace, theory: str, planned: set[tuple], scene: dict | None
+) -> list[dict]:
     """The runs of an earlier, interrupted eval of this same command, from its --json file."""
     import json
 
@@ -67,6 +70,8 @@ def _resumed(args: argparse.Namespace, theory: str, planned: set[tuple]) -> list
         return []
     doc = json.loads(args.json.read_text())
     this = {"task": args.task, "theory": theory, "robot": args.robot, "runs": []}
+    if scene:
+        this["scene"] = scene
     merge([(str(args.json), doc), ("this eval", this)])  # raises when it is another table
     extra = [r for r in doc["runs"] if run_key(r) not in planned]
     if extra:
@@ -82,11 +87,16 @@ def run(args: argparse.Namespace) -> int:
     """Run every episode; exit 0 when every run succeeded."""
     from tqdm import tqdm
 
+    from kbs.commands.common import scene_from_args
     from kbs.evaluation import Episode, plan, run_episodes, run_key, save_json, summary
     from kbs.launcher import RunConfig
     from kbs.outcome import DEFAULT_GOALS, DEFAULT_MAX_SIM_S
     from kbs.report import plot_fill, row_lines, write_graphs, write_summary
 
+    scene = scene_from_args("eval", args.task, args)
+    if isinstance(scene, int):
+        return scene
+    scene_rec = None if scene is None else scene.record()
     theory = args.theory or args.task
     episodes = plan(args.task, args.goal or [None], args.friction or [None], args.runs, args.seed)
     finished: list[dict] = []
@@ -101,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
             return run_key({"goal": goal, "friction": ep.friction, "seed": ep.seed})
 
         try:
-            finished = _resumed(args, theory, {key(ep) for ep in episodes})
+            finished = _resumed(args, theory, {key(ep) for ep in episodes}, scene_rec)
         except (OSError, ValueError, KeyError) as exc:
             print(f"kbs eval: cannot resume: {exc}", file=sys.stderr)
             return 2
@@ -115,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
         theories_dir=args.theories,
         max_sim_s=args.max_sim_s or DEFAULT_MAX_SIM_S[args.task],
         max_wall_s=args.max_wall_s,
+        scene=scene,
     )
     bar = tqdm(total=len(episodes), desc=f"eval {args.task}", unit="run", file=sys.stderr)
     lock = threading.Lock()
@@ -126,14 +137,22 @@ def run(args: argparse.Namespace) -> int:
             finished.append(rec)
             if args.json:  # what has finished survives an interrupted eval
                 order = sorted(finished, key=lambda r: r["seed"])
-                save_json(args.json, args.task, theory, order, complete=False, robot=args.robot)
+                save_json(
+                    args.json,
+                    args.task,
+                    theory,
+                    order,
+                    complete=False,
+                    robot=args.robot,
+                    scene=scene_rec,
+                )
 
     pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done)
     bar.close()
     records = sorted(finished, key=lambda r: r["seed"])  # the resumed runs and this eval's
     rows = summary(records)
     if args.json:
-        save_json(args.json, args.task, theory, records, robot=args.robot)
+        save_json(args.json, args.task, theory, records, robot=args.robot, scene=scene_rec)
     if args.report:
         print(write_summary(args.report, args.task, theory, records, rows))
     if args.report and pairs:  # the fill plot and the graphs need a live run

@@ -8,28 +8,42 @@ and applies the latest joint velocity command from kbs/<robot>/sim/command. In -
 come for --command-timeout seconds (0.1; a dead controller), saying so in its log and on
 kbs/<robot>/sim/status; the next command moves it again. Liveliness token kbs/alive/sim/<robot>.
 
+--scene FILE and --set KEY=VALUE change any field of the task's scene config (sim/scene_file.py);
+`--scene pour|drain|scrape` still names the task as before, when no such file exists.
+
 Examples:
-  kbs sim --scene pour --robot pr2 --seed 3 --listen tcp/127.0.0.1:7450
-  kbs sim --scene pour --robot pr2 --realtime --record /tmp/pour.gif --max-time 10
+  kbs sim --task pour --robot pr2 --seed 3 --listen tcp/127.0.0.1:7450
+  kbs sim --task pour --robot pr2 --realtime --record /tmp/pour.gif --max-time 10
+  kbs sim --task pour --scene scenes/wide-bowl.toml --set particles.count=200
 """
 
 from __future__ import annotations
 
 import argparse
 
+TASKS = ("pour", "drain", "scrape")
+
 
 def parents() -> list[argparse.ArgumentParser]:
     """The shared flags ``kbs sim`` takes (kbs/commands/common.py)."""
-    from kbs.commands.common import clock_parent, logging_parent, robot_parent, zenoh_parent
+    from kbs.commands.common import (
+        clock_parent,
+        logging_parent,
+        robot_parent,
+        scene_parent,
+        zenoh_parent,
+    )
 
     # Lockstep by default: a run is then the same for the same seed, and a controller that is
     # slower than real time still sees every state; --realtime for a viewer or a live demo.
-    return [robot_parent(), clock_parent(True), logging_parent(), zenoh_parent()]
+    return [robot_parent(), scene_parent(), clock_parent(True), logging_parent(), zenoh_parent()]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``kbs sim`` of its own."""
-    parser.add_argument("--scene", choices=("pour", "drain", "scrape"), default="pour")
+    parser.add_argument(
+        "--task", choices=TASKS, help="the scene to build: pour, drain or scrape (default pour)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="scene seed (start pose, jitter)")
     parser.add_argument("--rate", type=float, default=50.0, help="control rate in Hz (default 50)")
     parser.add_argument(
@@ -42,15 +56,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--variant",
         choices=("cup", "bottle"),
-        default="cup",
-        help="pour: cup into a cup, or bottle into a wineglass",
+        help="pour: cup into a cup (default), or bottle into a wineglass",
     )
     parser.add_argument(
         "--side",
         type=int,
         choices=(-1, 0, 1),
-        default=0,
-        help="start left (+1) or right (-1) of the destination; 0 seeded",
+        help="start left (+1) or right (-1) of the destination; 0 seeded (default)",
     )
     parser.add_argument("--max-time", type=float, default=0.0, help="stop after this sim time (s)")
     parser.add_argument(
@@ -73,24 +85,43 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record-fps", type=float, default=10.0)
 
 
-def scene_config(args: argparse.Namespace):
-    """The scene config from the arguments (paper defaults where not given)."""
+def task_of(args: argparse.Namespace) -> str:
+    """The task: ``--task``, else the old spelling ``--scene TASK`` (no file of that name)."""
+    from pathlib import Path
+
+    if args.task:
+        return args.task
+    if args.scene in TASKS and not Path(args.scene).exists():
+        task, args.scene = args.scene, None
+        return task
+    return "pour"
+
+
+def scene_config(args: argparse.Namespace, scene=None):
+    """The scene config: the paper's defaults, the scene (file, --set), then the flags given."""
     import dataclasses
 
     from sim.scenes import default_config
 
-    cfg = default_config(args.scene, seed=args.seed)
+    task = args.task
+    cfg = default_config(task, seed=args.seed)
+    if scene is not None:
+        cfg = scene.apply(cfg)
     changes: dict = {}
     if args.goal is not None:
         changes["goal"] = args.goal
-    if args.scene == "pour":
+    if args.variant is not None:
+        if task != "pour":
+            raise ValueError("--variant applies to pour")
         changes["variant"] = args.variant
-    if args.scene in ("pour", "drain"):
+    if args.side is not None:
+        if task not in ("pour", "drain"):
+            raise ValueError("--side applies to pour and drain")
         changes["side"] = args.side
-        if args.friction is not None:
-            changes["particles"] = dataclasses.replace(cfg.particles, friction=args.friction)
-    elif args.friction is not None:
-        raise ValueError("--friction applies to the particles of pour and drain")
+    if args.friction is not None:
+        if task not in ("pour", "drain"):
+            raise ValueError("--friction applies to the particles of pour and drain")
+        changes["particles"] = dataclasses.replace(cfg.particles, friction=args.friction)
     return dataclasses.replace(cfg, **changes)
 
 
@@ -105,14 +136,19 @@ def run(args: argparse.Namespace) -> int:
         from sim.render import ensure_gl_backend
 
         ensure_gl_backend()  # before mujoco is imported: it reads MUJOCO_GL once
+    from kbs.commands.common import scene_from_args
     from protocol.lifecycle import stop_on_signals
     from protocol.session import session_from_args
     from sim.scenes import build_scene
     from sim.service import ServiceOptions, SimService
 
+    args.task = task_of(args)
+    scene = scene_from_args("sim", args.task, args)
+    if isinstance(scene, int):
+        return scene
     try:
-        cfg = scene_config(args)
-        world = build_scene(args.scene, args.robot, cfg)
+        cfg = scene_config(args, scene)
+        world = build_scene(args.task, args.robot, cfg)
     except (ValueError, RuntimeError) as exc:
         log.error("%s", exc)
         return 2

@@ -9,6 +9,7 @@ and prints the outcome.
 
 Examples:
   kbs up pour --goal 40 --seed 3
+  kbs up pour --scene scenes/wide-bowl.toml --set particles.count=200
   kbs up drain --realtime --view
   kbs up pour --secure certs/      # on TLS with access control (certificates: kbs certs certs/)
 """
@@ -23,12 +24,12 @@ from pathlib import Path
 
 def parents() -> list[argparse.ArgumentParser]:
     """The shared flags of `kbs up` and `kbs demo` (kbs/commands/common.py)."""
-    from kbs.commands.common import clock_parent, episode_parent, robot_parent
+    from kbs.commands.common import clock_parent, episode_parent, robot_parent, scene_parent
 
     # No fixed clock default (config_from_args decides): lockstep, so that a run reruns bit for
     # bit from its seed; but realtime with --view, as someone watching wants the wall clock's
     # pace, not the loop's.
-    return [robot_parent(), episode_parent(), clock_parent(None)]
+    return [robot_parent(), episode_parent(), scene_parent(), clock_parent(None)]
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -64,8 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_secure_arguments(parser, identity=False)
 
 
-def config_from_args(args: argparse.Namespace, task: str):
-    """The launcher's RunConfig from parsed arguments."""
+def config_from_args(args: argparse.Namespace, task: str, scene=None):
+    """The launcher's RunConfig from parsed arguments; ``scene``: the checked --scene/--set."""
     from kbs.launcher import RunConfig
     from kbs.outcome import DEFAULT_MAX_SIM_S
 
@@ -86,6 +87,7 @@ def config_from_args(args: argparse.Namespace, task: str):
         max_wall_s=args.max_wall_s,
         secure=getattr(args, "secure", None),
         command_timeout=getattr(args, "command_timeout", None),
+        scene=scene,
     )
 
 
@@ -96,10 +98,14 @@ def print_event(ev) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the task once; exit 0 when it succeeded, 1 otherwise."""
+    from kbs.commands.common import scene_from_args
     from kbs.launcher import Launcher
     from kbs.outcome import format_outcome, summarize
 
-    cfg = config_from_args(args, args.task)
+    scene = scene_from_args("up", args.task, args)
+    if isinstance(scene, int):
+        return scene
+    cfg = config_from_args(args, args.task, scene)
     if not cfg.theories_dir.is_dir():
         print(f"kbs up: no theory folder {cfg.theories_dir}", file=sys.stderr)
         return 2
@@ -117,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         flush=True,
     )
     result = Launcher(cfg, None if args.quiet else print_event).run()
-    rec = summarize(cfg.task, cfg.goal, result)
+    rec = summarize(cfg.task, cfg.goal, result, scene)
     print(format_outcome(cfg.task, rec), flush=True)
     if args.json:
         args.json.write_text(
