@@ -77,6 +77,7 @@ from controller.scene_geometry import (
 from controller.semint import Interpreter
 from controller.semint.adapter import placement, scene_from_state
 from controller.semint.counts import count
+from controller.semint.relative import relative_to_scene
 from controller.semint.scene import Scene
 from controller.servo import Servo
 from protocol import Command, Decision, Facts, State, Status, keys
@@ -199,7 +200,10 @@ class ControlLoop:
         self.task = opts.task
         self.dt = 1.0 / opts.rate_hz
         self.servo = Servo(model, self.task, self.dt)
-        self.semint = self.task.semint_for(opts.theory)
+        #: the thresholds as configured; each run's first state scales the geometric ones to
+        #: its scene (``controller.semint.relative``)
+        self._semint_configured = self.task.semint_for(opts.theory)
+        self.semint = self._semint_configured
         self.interp = Interpreter(self.semint, always=self.task.always_for(opts.theory))
         self.progress = Progress()
         #: the substance of the run; a run's first state may name another one (kept across runs)
@@ -706,6 +710,13 @@ class ControlLoop:
                 "in lockstep" if self.opts.lockstep else "in realtime",
             )
         self.setup, self.substance = setup, setup.substance
+        self.semint, ratios = relative_to_scene(
+            self._semint_configured, state.scene, self.task.name
+        )
+        self.interp.config = self.semint
+        scaled = {k: round(r, 4) for k, r in sorted(ratios.items()) if r != 1.0}
+        if scaled:
+            log.info("SEMINT thresholds scaled to the scene's sizes: %s", scaled)
         q = setup.joint_positions(state)
         self.servo.start(q, setup.objects, setup.source, setup.destination, setup.held)
         self.interp.static = static_facts(self.task, setup)
