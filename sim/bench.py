@@ -26,6 +26,15 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", choices=("pr2", "tiago"), default="pr2")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--friction", type=float, default=None, help="particle friction")
+    parser.add_argument(
+        "--set",
+        dest="set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a scene field, as kbs sim --set (the solver settings follow the scene: "
+        "sim.scenes.physics_for)",
+    )
     parser.add_argument("--seconds", type=float, default=8.0, help="timed sim seconds")
     parser.add_argument("--timestep", type=float, default=None)
     parser.add_argument("--iterations", type=int, default=None)
@@ -37,10 +46,10 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--all-cores", action="store_true", help="do not pin to one core")
 
 
-def _physics(args: argparse.Namespace):
-    from sim.scenes import default_physics
+def _physics(args: argparse.Namespace, cfg):
+    from sim.scenes import physics_for
 
-    ph = default_physics(args.scene)
+    ph = physics_for(args.scene, cfg)
     changes = {
         k: getattr(args, k)
         for k in ("timestep", "iterations", "tolerance", "ls_iterations", "solver", "cone")
@@ -53,9 +62,10 @@ def _physics(args: argparse.Namespace):
 
 def _config(args: argparse.Namespace):
     from sim.config import ParticleConfig
+    from sim.scene_file import load_scene
     from sim.scenes import default_config
 
-    cfg = default_config(args.scene, seed=args.seed)
+    cfg = load_scene(args.scene, None, args.set).apply(default_config(args.scene, seed=args.seed))
     if args.friction is not None and args.scene != "scrape":
         old = cfg.particles
         cfg = dataclasses.replace(
@@ -98,9 +108,10 @@ def run_bench(args: argparse.Namespace) -> dict:
 
     if not args.all_cores and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-    physics = _physics(args)
+    cfg = _config(args)
+    physics = _physics(args, cfg)
     t0 = time.perf_counter()
-    world = build_scene(args.scene, args.robot, _config(args), physics)
+    world = build_scene(args.scene, args.robot, cfg, physics)
     build_s = time.perf_counter() - t0
     prepare, command = _driver(world, args.scene)
     prepare()
@@ -134,6 +145,7 @@ def run_bench(args: argparse.Namespace) -> dict:
     n_phys = steps * world.steps_per(period)
     figures = {
         "scene": args.scene,
+        "set": list(args.set),
         "robot": args.robot,
         "seed": args.seed,
         "sim_seconds": round(sim_s, 3),

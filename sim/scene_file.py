@@ -460,24 +460,35 @@ def check_scene(task: str, cfg: Any) -> list[tuple[tuple[str, ...], str]]:
     return out
 
 
+#: Volume fraction of settled spheres (random close packing is 0.64; a poured heap is looser).
+SETTLED_FRACTION = 0.6
+
+
 def _packs(container, count, radius, keys, skip=None) -> list[tuple[tuple[str, ...], str]]:
-    """The problem, if any, of packing ``count`` spheres in ``container``: they must start
-    below its rim (a heap above it spills while the scene settles)."""
+    """The problem, if any, of ``count`` spheres in ``container``: the builder must be able to
+    place them (``pack_spheres``), and settled they must lie below its rim."""
     import numpy as np
 
     from sim.scenes.common import pack_spheres
 
     try:
-        pts = pack_spheres(container, count, radius, np.random.default_rng(0), skip=skip)
+        pack_spheres(container, count, radius, np.random.default_rng(0), skip=skip)
     except ValueError as exc:
         return [(keys, str(exc))]
-    top = float(pts[:, 2].max()) + radius
-    if top > container.height:
+    c = container
+    if c.kind == "cup":
+        area = c.sides * c.radius**2 * math.tan(math.pi / c.sides)
+    else:
+        area = 4.0 * c.half_x * c.half_y
+    volume = count * 4.0 / 3.0 * math.pi * radius**3 / SETTLED_FRACTION
+    volume += sum(4.0 / 3.0 * math.pi * r**3 for _, r in skip or ())
+    top = c.floor + volume / area
+    if top > c.height:
         return [
             (
                 keys,
-                f"{count} particles of {radius:g} m heap {top:.3f} m high in {container.name}, "
-                f"above its rim at {container.height:g} m",
+                f"{count} particles of {radius:g} m fill {c.name} to {top:.3f} m, above its rim "
+                f"at {c.height:g} m",
             )
         ]
     return []
