@@ -186,3 +186,27 @@ def test_the_defaults_are_the_scenes_as_before() -> None:
     )
     assert PourConfig().table_offset == 0.0 and DrainConfig().table_offset == 0.0
     assert dataclasses.asdict(DrainConfig().particles)["count"] == 100
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[2] / "scenes").glob("*.toml")))
+def test_the_shipped_scene_files_load(path: Path) -> None:
+    import tomllib
+
+    task = tomllib.loads(path.read_text())["task"]
+    assert load_scene(task, path).values
+
+
+def test_harder_particles_get_more_solver_iterations_and_the_default_scenes_none() -> None:
+    from sim.config import PhysicsConfig
+    from sim.scenes import MAX_ITERATIONS, default_physics, physics_for
+
+    for task, cls in CONFIGS.items():
+        assert physics_for(task, cls()) == default_physics(task)
+    assert physics_for("pour", None) == PhysicsConfig()
+    hard = load_scene("pour", None, ["particles.count=300", "particles.radius=0.0035"])
+    got = physics_for("pour", hard.apply(PourConfig()))
+    assert got.iterations == 92 and got.timestep == PhysicsConfig().timestep  # 30 * 300/140 * 5/3.5
+    worst = ["particles.count=400", "particles.radius=0.0035", "particles.friction=0.5"]
+    assert physics_for("pour", load_scene("pour", None, worst).apply(PourConfig())).iterations == (
+        MAX_ITERATIONS
+    )
