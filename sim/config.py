@@ -68,7 +68,7 @@ class ParticleConfig:
 
     count: int = bounded(140, 1, 400)
     radius: float = bounded(0.005, 0.0035, 0.008, unit="m")
-    mass: float = bounded(0.001, 0.0002, 0.005, unit="kg")
+    mass: float = bounded(0.001, 0.0005, 0.005, unit="kg")
     friction: float = bounded(1.0, 0.5, 3.0)
 
 

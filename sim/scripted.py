@@ -145,3 +145,47 @@ def frame_velocity(
     cmd = np.zeros(len(world.joint_names))
     cmd[idx] = qd
     return cmd
+
+
+def tilt_program(
+    world, program: tuple[tuple[float, float], ...], settle: float = 1.0, timeout: float = 12.0
+) -> None:
+    """Bring the source beside the destination, then tilt through ``program`` and hold still.
+
+    ``program`` is ``(tilt (rad), rate (rad/s))`` steps: a positive rate tilts towards the
+    destination until the tilt is reached, a negative one turns back (the controller's tilt-back
+    at gamma is 1 rad/s). The pour turns the wrist; the draining pot turns about its centre
+    (its tilt-backs as well). Each step ends at its tilt or after ``timeout`` sim seconds.
+    """
+    drain = "ball" in world.info.groups
+    pour = ScriptedPour(
+        world,
+        offset=0.06 if drain else 0.2,
+        rate=0.4,
+        max_tilt=10.0,
+        pivot="centre" if drain else "wrist",
+    )
+    while not pour.tilting and world.time < 10.0:
+        world.set_command(world.joint_names, pour.command())
+        world.advance(0.02)
+    for target, rate in program:
+        pour.rate = abs(rate)
+        start = world.time
+        while world.time - start < timeout:
+            tilt = tilt_of(world, pour.src)
+            if (rate > 0 and tilt >= target) or (rate < 0 and tilt <= target):
+                break
+            cmd = pour.command()
+            if rate < 0:
+                if pour.pivot == "centre":
+                    cmd = np.zeros(len(world.joint_names))
+                    pour.side = -pour.side  # turn the other way about the same centre
+                    cmd += pour._turn_about_centre()
+                    pour.side = -pour.side
+                else:
+                    cmd = np.zeros(len(world.joint_names))
+                    cmd[pour.itilt] = -pour.sign * abs(rate)
+            world.set_command(world.joint_names, cmd)
+            world.advance(0.02)
+    world.hold()
+    world.advance(settle)
