@@ -27,6 +27,10 @@ class Episode:
     goal: float | None
     friction: float | None
     seed: int
+    #: a suite's row (``kbs.suite``): its name, robot and scene (None: the eval's own)
+    variation: str | None = None
+    robot: str | None = None
+    scene: Any = None
 
 
 def plan(
@@ -59,8 +63,14 @@ def run_episodes(
         cfg = dataclasses.replace(
             base, task=ep.task, goal=ep.goal, friction=ep.friction, seed=ep.seed, lockstep=True
         )
+        if ep.variation is not None:
+            cfg = dataclasses.replace(cfg, robot=ep.robot or base.robot, scene=ep.scene)
         result = Launcher(cfg).run()
-        rec = {"friction": ep.friction, "seed": ep.seed, **summarize(ep.task, ep.goal, result)}
+        head: dict[str, Any] = {}
+        if ep.variation is not None:  # only then: the records of a plain eval stay as they were
+            head = {"variation": ep.variation, "robot": cfg.robot}
+        rec = {**head, "friction": ep.friction, "seed": ep.seed}
+        rec.update(summarize(ep.task, ep.goal, result))
         if on_done:
             on_done(rec)
         return rec, result
@@ -76,17 +86,26 @@ def _mean_std(xs: list[float]) -> tuple[float, float]:
 
 
 def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (goal, friction): n, goal error and spill mean/std, success rate."""
-    rows: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
+    """One row per (goal, friction), and per suite variation first when the runs name one: n,
+    goal error and spill mean/std, success rate (and, in a suite, how often the goal was
+    reached and the ball kept)."""
+    rows: dict[tuple[Any, Any, Any], list[dict[str, Any]]] = {}
     for r in records:
-        rows.setdefault((r["goal"], r["friction"]), []).append(r)
+        rows.setdefault((r.get("variation"), r["goal"], r["friction"]), []).append(r)
     out = []
-    for (goal, friction), rs in rows.items():
+    for (variation, goal, friction), rs in rows.items():
         err_m, err_s = _mean_std([r["goal_error"] for r in rs])
         sp_m, sp_s = _mean_std([r["spilled"] for r in rs])
         dur_m, _ = _mean_std([r["duration_s"] for r in rs])
+        row: dict[str, Any] = {}
+        if variation is not None:
+            row = {"variation": variation, "robot": rs[0].get("robot")}
+            row["reached_rate"] = sum(1 for r in rs if _reached(r)) / len(rs)
+            kept = [r.get("ball_retained") for r in rs if r.get("ball_retained") is not None]
+            row["ball_kept_rate"] = sum(1 for k in kept if k == 1.0) / len(kept) if kept else None
         out.append(
             {
+                **row,
                 "goal": goal,
                 "friction": friction,
                 "n": len(rs),
@@ -102,9 +121,16 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def run_key(record: dict[str, Any]) -> tuple[Any, Any, Any]:
-    """What names a run within a table: (goal, friction, seed)."""
-    return (record["goal"], record["friction"], record["seed"])
+def _reached(r: dict[str, Any]) -> bool:
+    """The run ended done with the goal reached (within its tolerance), whatever it spilled."""
+    tol = float(r.get("tolerance", 2.0))
+    return r.get("ended") == "done" and float(r["poured"]) >= float(r["goal"]) - tol
+
+
+def run_key(record: dict[str, Any]) -> tuple[Any, ...]:
+    """What names a run within a table: (goal, friction, seed), after a suite's variation."""
+    key = (record["goal"], record["friction"], record["seed"])
+    return key if record.get("variation") is None else (record["variation"], *key)
 
 
 def eval_doc(
@@ -114,12 +140,16 @@ def eval_doc(
     records: list[dict[str, Any]],
     complete: bool,
     scene: dict[str, Any] | None = None,
+    suite: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The eval JSON document: task, theory, robot (when known), the scene (when not the
-    default: ``sim.scene_file.Scene.record``), complete, runs, summary."""
+    default: ``sim.scene_file.Scene.record``), the suite (``kbs.suite.Suite.describe``),
+    complete, runs, summary."""
     head = {"task": task, "theory": theory, **({"robot": robot} if robot else {})}
     if scene:
         head["scene"] = scene
+    if suite:
+        head["suite"] = suite
     return {**head, "complete": complete, "runs": records, "summary": summary(records)}
 
 
@@ -131,6 +161,7 @@ def save_json(
     complete: bool = True,
     robot: str | None = None,
     scene: dict[str, Any] | None = None,
+    suite: dict[str, Any] | None = None,
 ) -> dict:
     """Write the eval JSON file (task, theory, robot, scene, runs, summary); ``complete`` false
     meanwhile.
@@ -140,7 +171,7 @@ def save_json(
     """
     import json
 
-    doc = eval_doc(task, theory, robot, records, complete, scene)
+    doc = eval_doc(task, theory, robot, records, complete, scene, suite)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2, default=float))
     tmp.replace(path)

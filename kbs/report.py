@@ -21,6 +21,8 @@ from kbs.launcher import RunResult
 from kbs.paper import paper_row
 
 RUN_FIELDS = (
+    "variation",
+    "robot",
     "goal",
     "friction",
     "seed",
@@ -45,8 +47,51 @@ def write_table(path: Path, task: str, theory: str, rows: Sequence[dict[str, Any
     return text
 
 
+#: The targets of a suite's row (issue 21, part 2): mean absolute goal error and mean spill at
+#: most this many, the goal reached in at least this fraction of the runs, the ball always kept.
+SUITE_TARGET = {"abs_goal_error": 1.0, "spilled": 1.0, "reached": 0.95, "ball_kept": 1.0}
+
+
+def meets_target(row: dict[str, Any]) -> bool:
+    """Whether a suite's row meets :data:`SUITE_TARGET`."""
+    t = SUITE_TARGET
+    ok = (
+        row["abs_goal_error_mean"] <= t["abs_goal_error"]
+        and row["spilled_mean"] <= t["spilled"]
+        and row.get("reached_rate", 0.0) >= t["reached"]
+    )
+    kept = row.get("ball_kept_rate")
+    return bool(ok and (kept is None or kept >= t["ball_kept"]))
+
+
+def format_suite_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -> str:
+    """Markdown table of a suite: one row per variation and goal, the default scene's first."""
+    head = (
+        f"### {task}, theory `{theory}`: generalization suite\n\n"
+        "| variation | robot | goal | n | abs goal error | goal error | spilled | goal reached "
+        "| ball kept | success | duration [s] | target |\n"
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
+    )
+    lines = []
+    for r in rows:
+        kept = r.get("ball_kept_rate")
+        lines.append(
+            f"| {r['variation']} | {r.get('robot') or ''} | {r['goal']:g} | {r['n']} "
+            f"| {_f(r['abs_goal_error_mean'])} "
+            f"| {_f(r['goal_error_mean'])} ± {_f(r['goal_error_std'])} "
+            f"| {_f(r['spilled_mean'])} ± {_f(r['spilled_std'])} "
+            f"| {r.get('reached_rate', 0.0) * 100:.0f} % "
+            f"| {'' if kept is None else f'{kept * 100:.0f} %'} "
+            f"| {r['success_rate'] * 100:.0f} % | {_f(r['duration_mean_s'])} "
+            f"| {'met' if meets_target(r) else 'missed'} |"
+        )
+    return head + "\n".join(lines) + "\n"
+
+
 def format_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -> str:
-    """Markdown table of our rows beside the paper's."""
+    """Markdown table of our rows beside the paper's (a suite's: :func:`format_suite_table`)."""
+    if rows and "variation" in rows[0]:
+        return format_suite_table(task, theory, rows)
     head = (
         f"### {task}, theory `{theory}`\n\n"
         "| goal | friction | n | goal error (ours) | spilled (ours) | success | duration [s] "
@@ -90,7 +135,8 @@ def write_summary(
 def row_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
     """One line per row for the terminal: n, goal error and spill as mean ± std, success."""
     return [
-        f"goal {r['goal']:g} friction {r['friction']}: n={r['n']} "
+        (f"{r['variation']}: " if "variation" in r else "")
+        + f"goal {r['goal']:g} friction {r['friction']}: n={r['n']} "
         f"error {r['goal_error_mean']:+.1f} ± {r['goal_error_std']:.1f}, "
         f"spilled {r['spilled_mean']:.1f} ± {r['spilled_std']:.1f}, "
         f"success {r['success_rate'] * 100:.0f} %"
@@ -144,7 +190,12 @@ def plot_rows(path: Path, task: str, rows: Sequence[dict[str, Any]]) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    labels = [f"{r['goal']:g}" + (f"/f{r['friction']:g}" if r["friction"] else "") for r in rows]
+    labels = [
+        (f"{r['variation']} " if "variation" in r else "")
+        + f"{r['goal']:g}"
+        + (f"/f{r['friction']:g}" if r["friction"] else "")
+        for r in rows
+    ]
     x = np.arange(len(rows))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, (mean, std, pidx, name) in zip(
@@ -163,7 +214,9 @@ def plot_rows(path: Path, task: str, rows: Sequence[dict[str, Any]]) -> None:
             capsize=3,
             label="kbs",
         )
-        paper = [paper_row(task, r["goal"], r["friction"]) for r in rows]
+        paper = [  # the paper has no rows for a suite's variations
+            None if "variation" in r else paper_row(task, r["goal"], r["friction"]) for r in rows
+        ]
         if any(paper):
             ax.bar(
                 x + 0.2,

@@ -376,6 +376,8 @@ def load_scene(task: str, file: Path | str | None = None, sets: Sequence[str] = 
     if not problems:
         origins = {o.key: o.origin for o in overrides}
         for keys, message in check_scene(task, scene.apply(CONFIGS[task]())):
+            if keys[0] == "goal" and "goal" not in origins:
+                continue  # the scene's own goal is a default: the run's --goal may replace it
             where = next((origins[k] for k in keys if k in origins), None)
             where = where or (str(path) if path else "--set")
             problems.append(f"{where}: {message}")

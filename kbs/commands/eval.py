@@ -8,6 +8,7 @@ beside the paper's rows, CSV, plots, reasoning graphs at the paper's three stage
 Examples:
   kbs eval pour --goal 10,40,100 --friction 1,3 --runs 10 --json pour.json --report out/pour
   kbs eval pour --theory pour_precise --scene scenes/wide-bowl.toml --runs 5
+  kbs eval pour --theory pour_precise --suite evals/generalization-pour.toml --json gen.json
   kbs eval drain --goal 10,40,70,100 --runs 10 --theory drain_precise
 """
 
@@ -41,7 +42,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("task", choices=("pour", "drain", "scrape"))
     parser.add_argument("--goal", type=_floats, help="goals, comma separated (default: the task's)")
     parser.add_argument("--friction", type=_floats, help="particle frictions, comma separated")
-    parser.add_argument("--runs", type=int, default=10, help="runs per goal and friction (10)")
+    parser.add_argument(
+        "--runs", type=int, help="runs per goal and friction (10; with --suite: the suite's)"
+    )
+    parser.add_argument(
+        "--suite",
+        type=Path,
+        metavar="FILE",
+        help="run a suite of named scene variations (TOML, kbs/suite.py), a row each beside "
+        "the default scene's",
+    )
     parser.add_argument("--seed", type=int, default=1, help="seed of the first run; then +1 each")
     parser.add_argument("--jobs", type=int, default=1, help="episodes at a time")
     parser.add_argument(
@@ -83,6 +93,34 @@ def _resumed(
     return list(doc["runs"])
 
 
+def _suite_episodes(args: argparse.Namespace, scene) -> tuple[list, dict] | int:
+    """The episodes of ``--suite`` and its description for the JSON, or exit code 2 with every
+    problem printed (a suite brings its own scenes, goals and robots)."""
+    from kbs.suite import SuiteError, load_suite, suite_episodes
+
+    given = [
+        flag
+        for flag, value in (
+            ("--scene/--set", scene),
+            ("--goal", args.goal),
+            ("--friction", args.friction),
+        )
+        if value
+    ]
+    if given:
+        drop = ", ".join(given)
+        print(f"kbs eval: --suite brings its own scenes and goals: drop {drop}", file=sys.stderr)
+        return 2
+    try:
+        suite = load_suite(args.suite, args.task, runs=args.runs)
+    except SuiteError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        print(f"kbs eval: bad suite ({len(exc.problems)} problem(s))", file=sys.stderr)
+        return 2
+    return suite_episodes(suite), suite.describe()
+
+
 def run(args: argparse.Namespace) -> int:
     """Run every episode; exit 0 when every run succeeded."""
     from tqdm import tqdm
@@ -98,7 +136,15 @@ def run(args: argparse.Namespace) -> int:
         return scene
     scene_rec = None if scene is None else scene.record()
     theory = args.theory or args.task
-    episodes = plan(args.task, args.goal or [None], args.friction or [None], args.runs, args.seed)
+    suite_rec = None
+    if args.suite is not None:
+        planned = _suite_episodes(args, scene)
+        if isinstance(planned, int):
+            return planned
+        episodes, suite_rec = planned
+    else:
+        runs = 10 if args.runs is None else args.runs
+        episodes = plan(args.task, args.goal or [None], args.friction or [None], runs, args.seed)
     finished: list[dict] = []
     if args.resume:
         if not args.json:
@@ -108,7 +154,8 @@ def run(args: argparse.Namespace) -> int:
         def key(ep: Episode) -> tuple:
             """The run_key its record will have (the task's default goal when none is given)."""
             goal = float(ep.goal if ep.goal is not None else DEFAULT_GOALS[args.task])
-            return run_key({"goal": goal, "friction": ep.friction, "seed": ep.seed})
+            rec = {"goal": goal, "friction": ep.friction, "seed": ep.seed}
+            return run_key({**rec, "variation": ep.variation})
 
         try:
             finished = _resumed(args, theory, {key(ep) for ep in episodes}, scene_rec)
@@ -127,6 +174,12 @@ def run(args: argparse.Namespace) -> int:
         max_wall_s=args.max_wall_s,
         scene=scene,
     )
+    rank = {v["name"]: i for i, v in enumerate((suite_rec or {}).get("variations", []))}
+
+    def in_order(rec: dict) -> tuple[int, int]:
+        """A suite's runs by variation, then seed; a plain eval's by seed."""
+        return (rank.get(rec.get("variation"), 0), rec["seed"])
+
     bar = tqdm(total=len(episodes), desc=f"eval {args.task}", unit="run", file=sys.stderr)
     lock = threading.Lock()
 
@@ -136,23 +189,27 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"seed {rec['seed']}: {rec['ended']}, error {rec['goal_error']:+g}")
             finished.append(rec)
             if args.json:  # what has finished survives an interrupted eval
-                order = sorted(finished, key=lambda r: r["seed"])
+                order = sorted(finished, key=in_order)
                 save_json(
                     args.json,
                     args.task,
                     theory,
                     order,
                     complete=False,
-                    robot=args.robot,
+                    robot=None if suite_rec else args.robot,
                     scene=scene_rec,
+                    suite=suite_rec,
                 )
 
     pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done)
     bar.close()
-    records = sorted(finished, key=lambda r: r["seed"])  # the resumed runs and this eval's
+    records = sorted(finished, key=in_order)  # the resumed runs and this eval's
     rows = summary(records)
     if args.json:
-        save_json(args.json, args.task, theory, records, robot=args.robot, scene=scene_rec)
+        robot = None if suite_rec else args.robot
+        save_json(
+            args.json, args.task, theory, records, robot=robot, scene=scene_rec, suite=suite_rec
+        )
     if args.report:
         print(write_summary(args.report, args.task, theory, records, rows))
     if args.report and pairs:  # the fill plot and the graphs need a live run
