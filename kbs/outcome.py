@@ -99,10 +99,12 @@ def format_outcome(task: str, rec: dict[str, Any]) -> str:
     if rec.get("leaked"):
         lines.append(f"  {rec['leaked']:g} bodies leaked through walls (a physics failure)")
     if rec.get("scene"):
-        sc = rec["scene"]
-        given = [f"--scene {sc['file']}"] if sc.get("file") else []
-        given += [f"--set {k}={_toml(v)}" for k, v in sc.get("overrides", {}).items()]
-        lines.append(f"  scene: {' '.join(given)}")
+        sc = rec["scene"]  # every override, the file's included: enough to repeat the run
+        given = " ".join(f"--set {k}={_toml(v)}" for k, v in sc.get("overrides", {}).items())
+        source = (
+            f" (from {sc['file']}{' and --set' if sc.get('set') else ''})" if sc.get("file") else ""
+        )
+        lines.append(f"  scene{source}: {given or 'the default'}")
     if rec["message"] and rec["ended"] not in ("done",):
         lines.append(f"  {rec['message']}")
     return "\n".join(lines)
