@@ -52,7 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="run a suite of named scene variations (TOML, kbs/suite.py), a row each beside "
         "the default scene's",
     )
-    parser.add_argument("--seed", type=int, default=1, help="seed of the first run; then +1 each")
+    parser.add_argument(
+        "--seed", type=int, default=1, help="seed of the first run; then +1 each (--suite: its own)"
+    )
     parser.add_argument("--jobs", type=int, default=1, help="episodes at a time")
     parser.add_argument(
         "--json",
