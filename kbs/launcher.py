@@ -87,7 +87,7 @@ class RunConfig:
     #: realtime: the sim's command watchdog (``kbs sim --command-timeout``; None: its default)
     command_timeout: float | None = None
     #: the scene as data (``sim.scene_file.Scene``: the file and the ``--set`` overrides), given
-    #: to the sim as the same flags; None: the task's default scene
+    #: to the sim as ``--set`` flags of every checked value; None: the task's default scene
     scene: Any = None
     #: the endpoint of a reasoner already running (``kbs soak`` owns one across episodes): the
     #: launcher then starts only the sim and the controller, connected there, and waits for that

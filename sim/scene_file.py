@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import json
 import math
 import re
 import tomllib
@@ -114,11 +115,24 @@ class Scene:
         }
 
     def args(self) -> list[str]:
-        """The command-line flags that give a child process (``kbs sim``) this same scene."""
-        out = [] if self.file is None else ["--scene", str(self.file.resolve())]
-        for s in self.sets:
-            out += ["--set", s]
+        """The ``--set`` flags that give a child process (``kbs sim``) this same scene: every
+        checked value, the file's included, so that the child builds what was checked and
+        recorded even if the file changes meanwhile."""
+        out: list[str] = []
+        for key, value in self.values.items():
+            out += ["--set", f"{key}={toml_value(value)}"]
         return out
+
+
+def toml_value(value: Any) -> str:
+    """A value as TOML writes it (``parse_value`` reads it back exactly: floats by ``repr``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    return repr(value)
 
 
 def _replace(obj: Any, changes: dict[str, Any]) -> Any:

@@ -75,10 +75,10 @@ def test_the_sim_gets_the_scene_flags_and_the_controller_does_not(tmp_path: Path
     file.write_text("[destination]\ninner_radius = 0.08\n")
     scene = load_scene("pour", file, ["particles.count=200"])
     cmds = child_commands(RunConfig(scene=scene), "tcp/127.0.0.1:1")
-    sim = cmds["sim"]
-    i = sim.index("--scene")
-    assert sim[i + 1] == str(file.resolve())
-    assert sim[sim.index("--set") + 1] == "particles.count=200"
+    sim = cmds["sim"]  # the checked values, not the file (it may change before the sim reads it)
+    sets = [sim[i + 1] for i, a in enumerate(sim) if a == "--set"]
+    assert sets == ["destination.inner_radius=0.08", "particles.count=200"]
+    assert "--scene" not in sim
     assert "--scene" not in cmds["controller"] and "--set" not in cmds["controller"]
     assert "--scene" not in child_commands(RunConfig(), "tcp/127.0.0.1:1")["sim"]
 

@@ -46,9 +46,12 @@ def test_a_file_then_the_sets_override_nested_and_top_level_fields(tmp_path: Pat
     assert rec["file"] == str(path) and rec["set"][0] == "particles.count=200"
     assert rec["overrides"]["particles.count"] == 200
     assert rec["overrides"]["start_distance"] == [0.3, 0.4]
-    assert scene.args() == ["--scene", str(path.resolve())] + [
-        a for s in rec["set"] for a in ("--set", s)
-    ]
+    args = scene.args()  # every checked value, so a child builds what was checked
+    sets = [args[i + 1] for i in range(0, len(args), 2)]
+    assert args[::2] == ["--set"] * len(sets)
+    assert "start_distance=[0.3, 0.4]" in sets and 'variant="bottle"' in sets
+    again = load_scene("pour", None, sets)
+    assert again.apply(PourConfig(seed=4)) == cfg and again.values == scene.values
 
 
 def test_an_inline_table_and_a_number_for_a_range(tmp_path: Path) -> None:
