@@ -170,3 +170,24 @@ def test_every_shipped_variation_builds_and_settles(task: str) -> None:
         world = build_scene(task, v.robot, v.scene.apply(cfg) if v.scene else cfg)
         m = world.measures()
         assert m["in_source"] == m["particles"] and m["leaked"] == 0, v.name
+
+
+def test_an_interrupted_suite_resumes_with_the_runs_it_lacks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    calls: list[RunConfig] = []
+    monkeypatch.setattr(kbs.evaluation, "Launcher", _fake_launcher(calls))
+    suite = write(
+        tmp_path,
+        'task = "pour"\nruns = 2\n\n[[variation]]\nname = "wide"\n'
+        'set = ["destination.inner_radius=0.08"]\n',
+    )
+    out = tmp_path / "gen.json"
+    assert main(["eval", "pour", "--suite", str(suite), "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    doc["runs"] = [r for r in doc["runs"] if (r["variation"], r["seed"]) != ("wide", 2)]
+    out.write_text(json.dumps({**doc, "complete": False}))
+    calls.clear()
+    assert main(["eval", "pour", "--suite", str(suite), "--json", str(out), "--resume"]) == 0
+    assert [(c.seed, c.scene is not None) for c in calls] == [(2, True)]
+    assert len(json.loads(out.read_text())["runs"]) == 4
