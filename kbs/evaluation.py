@@ -27,6 +27,10 @@ class Episode:
     goal: float | None
     friction: float | None
     seed: int
+    #: a suite's row (``kbs.suite``): its name, robot and scene (None: the eval's own)
+    variation: str | None = None
+    robot: str | None = None
+    scene: Any = None
 
 
 def plan(
@@ -59,8 +63,14 @@ def run_episodes(
         cfg = dataclasses.replace(
             base, task=ep.task, goal=ep.goal, friction=ep.friction, seed=ep.seed, lockstep=True
         )
+        if ep.variation is not None:
+            cfg = dataclasses.replace(cfg, robot=ep.robot or base.robot, scene=ep.scene)
         result = Launcher(cfg).run()
-        rec = {"friction": ep.friction, "seed": ep.seed, **summarize(ep.task, ep.goal, result)}
+        head: dict[str, Any] = {}
+        if ep.variation is not None:  # only then: the records of a plain eval stay as they were
+            head = {"variation": ep.variation, "robot": cfg.robot}
+        rec = {**head, "friction": ep.friction, "seed": ep.seed}
+        rec.update(summarize(ep.task, ep.goal, result))
         if on_done:
             on_done(rec)
         return rec, result
@@ -76,17 +86,26 @@ def _mean_std(xs: list[float]) -> tuple[float, float]:
 
 
 def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (goal, friction): n, goal error and spill mean/std, success rate."""
-    rows: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
+    """One row per (goal, friction), and per suite variation first when the runs name one: n,
+    goal error and spill mean/std, success rate (and, in a suite, how often the goal was
+    reached and the ball kept)."""
+    rows: dict[tuple[Any, Any, Any], list[dict[str, Any]]] = {}
     for r in records:
-        rows.setdefault((r["goal"], r["friction"]), []).append(r)
+        rows.setdefault((r.get("variation"), r["goal"], r["friction"]), []).append(r)
     out = []
-    for (goal, friction), rs in rows.items():
+    for (variation, goal, friction), rs in rows.items():
         err_m, err_s = _mean_std([r["goal_error"] for r in rs])
         sp_m, sp_s = _mean_std([r["spilled"] for r in rs])
         dur_m, _ = _mean_std([r["duration_s"] for r in rs])
+        row: dict[str, Any] = {}
+        if variation is not None:
+            row = {"variation": variation, "robot": rs[0].get("robot")}
+            row["reached_rate"] = sum(1 for r in rs if _reached(r)) / len(rs)
+            kept = [r.get("ball_retained") for r in rs if r.get("ball_retained") is not None]
+            row["ball_kept_rate"] = sum(1 for k in kept if k == 1.0) / len(kept) if kept else None
         out.append(
             {
+                **row,
                 "goal": goal,
                 "friction": friction,
                 "n": len(rs),
@@ -102,16 +121,35 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def run_key(record: dict[str, Any]) -> tuple[Any, Any, Any]:
-    """What names a run within a table: (goal, friction, seed)."""
-    return (record["goal"], record["friction"], record["seed"])
+def _reached(r: dict[str, Any]) -> bool:
+    """The run ended done with the goal reached (within its tolerance), whatever it spilled."""
+    tol = float(r.get("tolerance", 2.0))
+    return r.get("ended") == "done" and float(r["poured"]) >= float(r["goal"]) - tol
+
+
+def run_key(record: dict[str, Any]) -> tuple[Any, ...]:
+    """What names a run within a table: (goal, friction, seed), after a suite's variation."""
+    key = (record["goal"], record["friction"], record["seed"])
+    return key if record.get("variation") is None else (record["variation"], *key)
 
 
 def eval_doc(
-    task: str, theory: str, robot: str | None, records: list[dict[str, Any]], complete: bool
+    task: str,
+    theory: str,
+    robot: str | None,
+    records: list[dict[str, Any]],
+    complete: bool,
+    scene: dict[str, Any] | None = None,
+    suite: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The eval JSON document: task, theory, robot (when known), complete, runs, summary."""
+    """The eval JSON document: task, theory, robot (when known), the scene (when not the
+    default: ``sim.scene_file.Scene.record``), the suite (``kbs.suite.Suite.describe``),
+    complete, runs, summary."""
     head = {"task": task, "theory": theory, **({"robot": robot} if robot else {})}
+    if scene:
+        head["scene"] = scene
+    if suite:
+        head["suite"] = suite
     return {**head, "complete": complete, "runs": records, "summary": summary(records)}
 
 
@@ -122,15 +160,18 @@ def save_json(
     records: list[dict[str, Any]],
     complete: bool = True,
     robot: str | None = None,
+    scene: dict[str, Any] | None = None,
+    suite: dict[str, Any] | None = None,
 ) -> dict:
-    """Write the eval JSON file (task, theory, robot, runs, summary); ``complete`` false meanwhile.
+    """Write the eval JSON file (task, theory, robot, scene, runs, summary); ``complete`` false
+    meanwhile.
 
     Written through a temporary file and renamed, so a reader (or an interrupted eval) never
     finds half a file.
     """
     import json
 
-    doc = eval_doc(task, theory, robot, records, complete)
+    doc = eval_doc(task, theory, robot, records, complete, scene, suite)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2, default=float))
     tmp.replace(path)
@@ -154,7 +195,8 @@ def merge(
     """One eval document from several ``(name, doc)`` of the same table; also the warnings.
 
     Long tables are run as several evaluations (a row each, or more runs a row later); their
-    files merge when task, theory and robot agree (a file without ``robot`` agrees with any)
+    files merge when task, theory, robot and scene agree (a file without ``robot`` agrees with
+    any; one without ``scene`` ran the default scene)
     and no (goal, friction, seed) appears twice: the same run counted twice would narrow the
     spread. An incomplete file (an interrupted eval) merges with a warning. ``robot`` names the
     robot of files written before evals recorded it (and must agree with those that do). Every
@@ -174,6 +216,11 @@ def merge(
                 raise MergeError(
                     f"{name}: {key} {doc.get(key)!r}, but {first_name} has {first.get(key)!r}"
                 )
+        if _overrides(doc) != _overrides(first):
+            raise MergeError(
+                f"{name}: scene {_overrides(doc) or 'default'}, but {first_name} has "
+                f"{_overrides(first) or 'default'}"
+            )
         if doc.get("robot") and doc["robot"] != robot:
             raise MergeError(f"{name}: robot {doc['robot']!r}, but another file has {robot!r}")
         if not doc.get("complete", True):
@@ -188,4 +235,11 @@ def merge(
             seen[key] = name
             records.append(rejudged(first["task"], r))
     records.sort(key=lambda r: (r["goal"], r["friction"] or 0.0, r["seed"]))
-    return eval_doc(first["task"], first["theory"], robot, records, not warnings), warnings
+    doc = eval_doc(first["task"], first["theory"], robot, records, not warnings, first.get("scene"))
+    return doc, warnings
+
+
+def _overrides(doc: dict[str, Any]) -> dict[str, Any]:
+    """What an eval file's scene changes (its file's name aside: the same overrides are the
+    same scene)."""
+    return dict((doc.get("scene") or {}).get("overrides") or {})
