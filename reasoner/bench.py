@@ -22,6 +22,7 @@ ground + infer time per cycle.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import random
@@ -330,6 +331,88 @@ def pouring_facts(rng: random.Random) -> list[str]:
     return facts
 
 
+#: the SEMINT relations between two objects and the properties of one, as pour.dfl reads them
+CLUTTER_PAIRS = (
+    "near", "hasOpeningWithin", "above", "farAbove", "leftOf", "rightOf", "behind", "inFrontOf",
+    "poursTo", "slowFlowFrom", "fastFlowFrom", "aligned", "movesUpIn",
+)  # fmt: skip
+CLUTTER_PROPS = ("isTilted", "upright", "goalReached", "almostGoalReached", "hasEdges", "fewLeft")
+
+
+def clutter_scene(n: int, rng: random.Random, density: float = 0.3) -> dict:
+    """A table of ``n`` containers, ``c0`` pouring into ``c1``, the others related at ``density``.
+
+    Between two objects other than the pair, each relation of :data:`CLUTTER_PAIRS` holds with
+    probability ``density`` (as a positive fact; a false one is not sent), and so does each
+    property of :data:`CLUTTER_PROPS` of one object. The pair's facts are sent with their sign.
+    """
+    objs = [f"c{i}" for i in range(n)]
+    held = set()
+    for a in objs[2:]:
+        held |= {f"{u}({a})" for u in CLUTTER_PROPS if rng.random() < density}
+    for a, b in itertools.permutations(objs, 2):
+        if {a, b} != {"c0", "c1"}:
+            held |= {f"{r}({a},{b})" for r in CLUTTER_PAIRS if rng.random() < density}
+    pool = [f"{u}({a})" for a in objs[2:] for u in CLUTTER_PROPS] + [
+        f"{r}({a},{b})"
+        for a, b in itertools.permutations(objs, 2)
+        if {a, b} != {"c0", "c1"}
+        for r in CLUTTER_PAIRS
+    ]
+    return {"objects": objs, "held": held, "pool": pool}
+
+
+def clutter_facts(scene: dict, rng: random.Random, flip: float = 0.01) -> list[str]:
+    """One cycle: the scene with ``flip`` of its relations changed, the pair's state redrawn."""
+    held, pool = scene["held"], scene["pool"]
+    for _ in range(int(len(pool) * flip) + 1 if pool else 0):
+        held ^= {rng.choice(pool)}
+    facts = [f"Container({o})" for o in scene["objects"]]
+    facts += ["Thing(particles)", "contains(c0,particles)", "SourceRole(c0)", "DestinationRole(c1)"]
+    pair = [f"{u}({o})" for o in ("c0", "c1") for u in CLUTTER_PROPS]
+    pair += [f"{r}({a},{b})" for a, b in (("c0", "c1"), ("c1", "c0")) for r in CLUTTER_PAIRS]
+    facts += [f if rng.random() < 0.5 else "-" + f for f in pair]
+    return facts + sorted(held)
+
+
+def run_clutter(
+    sizes: tuple[int, ...] = (2, 10, 20, 40, 100), cycles: int = 200, seed: int = 7
+) -> list[dict]:
+    """CPU per cycle of ``theories/pour.dfl`` on cluttered scenes, whole and goal-directed.
+
+    The goal-directed cycle is the control loop's (``goals=("P_", "Q_")``); the whole one, what
+    every cycle cost before it (run on a tenth of the cycles from 40 objects, it is slow).
+    """
+    from reasoner import load_theory
+
+    theory = load_theory([Path(__file__).resolve().parents[1] / "theories" / "pour.dfl"])
+    out = []
+    for n in sizes:
+        rng = random.Random(seed + n)
+        scene = clutter_scene(n, rng)
+        sets = [clutter_facts(scene, rng) for _ in range(cycles)]
+        row: dict = {"objects": n, "facts_per_cycle": round(sum(map(len, sets)) / len(sets), 1)}
+        for mode, goals in (("whole", None), ("goals", ("P_", "Q_"))):
+            todo = sets if mode == "goals" or n < 40 else sets[: max(10, cycles // 10)]
+            theory.reason(todo[0], goals=goals)  # plans and caches, as a running loop has them
+            cpu = []
+            rules = 0
+            for facts in todo:
+                c0 = time.thread_time()
+                res = theory.reason(facts, goals=goals)
+                cpu.append(time.thread_time() - c0)
+                rules = max(rules, len(res.concl.heads))
+            cpu.sort()
+            row[mode] = {
+                "cycles": len(todo),
+                "ground_rules": rules,
+                "cpu_p50_ms": cpu[len(cpu) // 2] * 1e3,
+                "cpu_p99_ms": cpu[min(len(cpu) - 1, int(len(cpu) * 0.99))] * 1e3,
+            }
+        out.append(row)
+    return out
+
+
 def run_control_cycle(cycles: int = 10000, seed: int = 7) -> dict:
     """p50/p99 of Theory.reason (ground + infer) over changing facts, default Options."""
     from reasoner import parse_theory_text
@@ -377,10 +460,30 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--families", nargs="+", choices=FAMILIES, default=list(FAMILIES))
     parser.add_argument("--cycles", type=int, default=10000, help="control cycles (default 10000)")
     parser.add_argument("--no-cycle", action="store_true", help="skip the control-cycle benchmark")
+    parser.add_argument(
+        "--clutter",
+        type=int,
+        nargs="*",
+        metavar="N",
+        help="only the cluttered-scene cycle of theories/pour.dfl, at N objects "
+        "(default 2 10 20 40 100)",
+    )
 
 
 def run_bench(args: argparse.Namespace) -> dict:
     """Run the families and the control cycle; print a table; return every figure."""
+    if args.clutter is not None:
+        rows = run_clutter(tuple(args.clutter) or (2, 10, 20, 40, 100))
+        print(f"{'objects':>7} {'facts':>7} {'whole p50':>10} {'p99':>8} {'rules':>6}  "
+              f"{'goals p50':>10} {'p99':>8} {'rules':>6}  (CPU ms a cycle)")  # fmt: skip
+        for r in rows:
+            w, g = r["whole"], r["goals"]
+            print(
+                f"{r['objects']:>7} {r['facts_per_cycle']:>7.0f} {w['cpu_p50_ms']:>10.2f} "
+                f"{w['cpu_p99_ms']:>8.2f} {w['ground_rules']:>6}  {g['cpu_p50_ms']:>10.2f} "
+                f"{g['cpu_p99_ms']:>8.2f} {g['ground_rules']:>6}"
+            )
+        return {"clutter": rows}
     out: dict = {"families": [], "control_cycle": None}
     print(
         f"{'family':<8} {'size':>8} {'rules':>9} {'total s':>8} {'us/rule':>8} {'cpu us':>7} "

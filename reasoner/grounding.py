@@ -22,6 +22,7 @@ import functools
 import types
 from operator import itemgetter
 
+from .factstore import FactStore
 from .syntax import Literal, RuleRecord, literal_from_canonical
 
 
@@ -73,8 +74,18 @@ class Grounder:
         templates: list[RuleRecord],
         static_rules: list[tuple[str, tuple[str, ...]]],
         count_work: bool = False,
+        pids: dict[tuple[str, int], int] | None = None,
+        build_as: list[RuleRecord | None] | None = None,
+        both_signs: bool = False,
     ):
         """``static_rules``: (head text, body texts) of every ground rule of the theory.
+
+        ``pids``: predicate numbers to keep (another grounder's), so atoms made for one are valid
+        in the other; new predicates are numbered after them. ``build_as[ti]``: the rule whose
+        head and body texts template ``ti``'s instances are reported as (its variables must all
+        occur in ``ti``'s body), so a rewritten program can report the original rules.
+        ``both_signs``: number each predicate's complement too, so every fact a goal can depend
+        on (``-near`` beside ``near``) has an atom.
 
         ``count_work`` compiles plans that count every tuple they touch in ``self.work[0]``
         (for tests that check the cost is linear, by counting rather than timing).
@@ -84,15 +95,18 @@ class Grounder:
         self._empty: _EmptyRelation | None = None
         self.work = [0]
         self.count_work = count_work
-        self.pids: dict[tuple[str, int], int] = {}
-        self.specs: list[set[tuple[int, ...]]] = []
-        self.triggers: list[list[tuple[int, object]]] = []
+        self.pids: dict[tuple[str, int], int] = dict(pids or {})
+        self.specs: list[set[tuple[int, ...]]] = [set() for _ in self.pids]
+        self.triggers: list[list[tuple[int, object]]] = [[] for _ in self.pids]
         self.builders: list[object] = []
         for t in templates:
             for lit in (t.head, *t.body):
                 self.pid(lit.signature)
+                if both_signs:
+                    name, arity = lit.signature
+                    self.pid((name[1:] if lit.neg else "-" + name, arity))
         for ti, t in enumerate(templates):
-            self._compile(ti, t)
+            self._compile(ti, t, build_as[ti] if build_as else None)
         # ground rules read as Horn clauses
         self.static_heads: list[tuple[int, tuple]] = []
         self.waiting: dict[tuple[int, tuple], list[int]] = {}
@@ -124,7 +138,7 @@ class Grounder:
 
     # -- compilation ---------------------------------------------------------------------------
 
-    def _compile(self, ti: int, t: RuleRecord) -> None:
+    def _compile(self, ti: int, t: RuleRecord, shown: RuleRecord | None = None) -> None:
         var_slot: dict[str, int] = {}
         for lit in t.body:
             for a in lit.args:
@@ -153,10 +167,11 @@ class Grounder:
             return "(" + "".join(x + ", " for x in items) + ")"
 
         hp = self.pid(t.head.signature)
-        body_txt = "(" + "".join(text_expr(b) + ", " for b in t.body) + ")"
+        rec = shown or t
+        body_txt = "(" + "".join(text_expr(b) + ", " for b in rec.body) + ")"
         src = (
             f"def build(b):\n"
-            f"    return ({hp}, {args_expr(t.head)}), {text_expr(t.head)}, {body_txt}\n"
+            f"    return ({hp}, {args_expr(t.head)}), {text_expr(rec.head)}, {body_txt}\n"
         )
         ns: dict = {}
         exec(_compiled(src, "<template>"), ns)  # noqa: S102
@@ -253,6 +268,22 @@ class Grounder:
 
     def ground(self, facts: list[tuple[int, tuple]]) -> list[tuple[int, str, tuple[str, ...]]]:
         """Instances (template index, head text, body texts) reachable from the facts (atoms)."""
+        return self.ground_model(facts)[0]
+
+    def ground_model(
+        self,
+        facts: list[tuple[int, tuple]],
+        loaders: dict[int, list[tuple[int, tuple[int, ...]]]] | None = None,
+        store: FactStore | None = None,
+    ) -> tuple[list[tuple[int, str, tuple[str, ...]]], list, set[tuple[int, tuple]]]:
+        """:meth:`ground`'s instances, the model (per predicate number, its atoms' ``.set``) and
+        the facts taken into it.
+
+        ``loaders`` (magic predicate number -> (fact predicate, argument positions) pairs) loads
+        facts on demand from ``store`` (``facts`` is then unused): none is taken up front; an atom
+        of a magic predicate takes the facts whose arguments at those positions are its own.
+        Without, every fact is taken.
+        """
         if self._specs is None:  # index specs are final once every plan is compiled
             self._specs = [
                 tuple((pos, itemgetter(*pos)) for pos in sorted(sp)) for sp in self.specs
@@ -290,11 +321,39 @@ class Grounder:
             else:
                 d.append(args)
 
+        taken: set[tuple[int, tuple]] = set()
         for pid, args in self.static_heads:
             add(pid, args)
-        for pid, args in facts:
-            if pid is not None:
-                add(pid, args)
+        if loaders is None:
+            for pid, args in facts:
+                if pid is not None:
+                    add(pid, args)
+            taken.update(facts)
+        else:
+            assert store is not None
+            lookup = store.lookup
+            plain_add = add
+
+            def load(lo: list[tuple[int, tuple[int, ...]]], args: tuple) -> None:
+                """Take the facts a new magic atom (its arguments ``args``) asks for."""
+                for tp, pos in lo:
+                    for a in lookup(tp, pos, args):
+                        if (tp, a) not in taken:
+                            taken.add((tp, a))
+                            plain_add(tp, a)
+
+            def add(pid: int, args: tuple) -> None:  # noqa: F811 (the loading variant)
+                lo = loaders.get(pid)
+                if lo is None:
+                    plain_add(pid, args)
+                elif args not in rels[pid].set:
+                    plain_add(pid, args)
+                    load(lo, args)
+
+            for pid, args in self.static_heads:
+                lo = loaders.get(pid)
+                if lo is not None:
+                    load(lo, args)
         seen: list[set] = [set() for _ in self.templates]
         out: list[tuple[int, str, tuple[str, ...]]] = []
         builders = self.builders
@@ -323,7 +382,7 @@ class Grounder:
                         head_atom, head_text, body_texts = build(b)
                         out.append((ti, head_text, body_texts))
                         add(*head_atom)
-        return out
+        return out, rels, taken
 
     def fact_atom(self, lit: Literal) -> tuple[int | None, tuple]:
         """The atom of a per-cycle fact, or (None, ()) if no template or rule mentions it."""

@@ -308,6 +308,8 @@ class Library:
         slow = self._cycle_warning(name, theory, filename)
         if slow:
             log.warning("%s", slow)
+        if cur is not None and cur.theory is not None:
+            theory.prepare_like(cur.theory)  # the first cycle after the swap is not the slow one
         with self._write:
             cur = self._entries.get(name)
             if cur is not None and cur.version == version and cur.status == "ok":

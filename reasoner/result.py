@@ -8,7 +8,7 @@ pattern questions (``Answer``) and explanations. ``RuleInfo`` says where a rule 
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from . import engine
@@ -61,6 +61,10 @@ class Result:
     timings: dict[str, float]
     extra_ids: dict[str, int] = field(default_factory=dict, repr=False)
     extra_texts: list[str] = field(default_factory=list, repr=False)
+    #: goal-directed reasoning keeps some facts: their 0-based places among the facts given,
+    #: found when an explanation first cites one
+    fact_places: Callable[[], list[int]] | None = field(default=None, repr=False)
+    _fact_pos: list[int] | None = field(default=None, repr=False)
     _used: list[int] | None = field(default=None, repr=False)
     _texts: list[str] | None = field(default=None, repr=False)
 
@@ -183,6 +187,8 @@ class Result:
             "parse_ms": round(self.timings["parse_ms"], 3),
             "ground_ms": round(self.timings["ground_ms"], 3),
             "infer_ms": round(self.timings["infer_ms"], 3),
+            # "goals": only what the P_/Q_ goals depend on was grounded (reasoner/demand.py)
+            "grounding": "whole" if self.fact_places is None else "goals",
             "unfounded_rounds": self.concl.rounds,
         }
 
@@ -221,7 +227,12 @@ class Result:
         if r < self.n_static:
             return self.theory.rule_info(r)
         if r < self.n_fact_end:
-            return RuleInfo(None, "<facts>", r - self.n_static + 1, False)
+            k = r - self.n_static
+            if self.fact_places is not None:
+                if self._fact_pos is None:
+                    self._fact_pos = self.fact_places()
+                k = self._fact_pos[k]
+            return RuleInfo(None, "<facts>", k + 1, False)
         return self.theory.rule_info(self.inst_origin[r - self.n_fact_end])
 
     def explain(self, literal: str | Literal):

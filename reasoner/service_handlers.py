@@ -36,6 +36,8 @@ from reasoner.library import Entry, Library
 _OPTION_KEYS = {"ambiguity": str, "team_defeat": bool, "well_founded": bool, "fact_kind": str}
 #: Primitives per decision for which rules/explanations are built (a runaway theory is capped).
 MAX_EXPLAINED = 64
+#: what a decision reports: the motion primitives and the perception queries
+DECISION_GOALS = ("P_", "Q_")
 
 
 def error_reply(code: str, message: str, diagnostics: list[str] | None = None) -> ErrorReply:
@@ -247,7 +249,10 @@ class Handlers:
 
         def work() -> Decision:
             """The decision, under the entry's lock."""
-            result = entry.theory.reason(lits, options=None)
+            # a decision needs the primitives, the queries and their proofs only: on a cluttered
+            # scene the goal-directed grounding leaves out every rule they do not depend on
+            goals = None if facts.conclusions else DECISION_GOALS
+            result = entry.theory.reason(lits, options=None, goals=goals)
             perform, query = result.perform, result.query
             exps = {p: result.explain("P_" + p).to_json() for p in perform[:MAX_EXPLAINED]}
             conclusions = None

@@ -12,12 +12,14 @@ import gc
 import graphlib
 import time
 from array import array
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from operator import itemgetter
 
 from . import engine
+from .demand import DemandGrounder
 from .engine import Options
+from .factstore import FactStore
 from .grounding import Grounder
 from .interning import LiteralTable
 from .result import Result, RuleInfo
@@ -39,6 +41,10 @@ from .syntax import (
     TheoryError,
     parse_literal,
 )
+
+#: distinct facts from which a goal-directed ``reason`` grounds only what the goals need: below it
+#: the magic program's own joins cost more than the rules they save (a pouring cycle has ~40)
+DEMAND_MIN_FACTS = 200
 
 
 @contextmanager
@@ -203,9 +209,12 @@ class Theory:
                     self.g_sup.append((w, lo))
             else:
                 self.t_sup.append((w, lo))
+        self._static_rules = [(g[HEAD], g[BODY]) for g in ground]
         self.grounder = (
-            Grounder(templates, [(g[HEAD], g[BODY]) for g in ground]) if templates else None
+            Grounder(templates, self._static_rules, both_signs=True) if templates else None
         )
+        self._demand_grounders: dict[tuple[str, ...], DemandGrounder] = {}
+        self._store: FactStore | None = None
         self._fact_cache: dict[str, tuple[str, tuple]] = {}
 
     @staticmethod
@@ -265,14 +274,90 @@ class Theory:
     def _atom(self, lit: Literal) -> tuple:
         return self.grounder.fact_atom(lit) if self.grounder is not None else (None, ())
 
-    def reason(self, facts: Iterable[str | Literal] = (), options: Options | None = None) -> Result:
-        """Ground the templates over the theory's and these facts, then tag every literal."""
-        with gc_paused():
-            return self._reason(facts, options or Options())
+    def reason(
+        self,
+        facts: Iterable[str | Literal] = (),
+        options: Options | None = None,
+        goals: tuple[str, ...] | None = None,
+        demand_min_facts: int = DEMAND_MIN_FACTS,
+    ) -> Result:
+        """Ground the templates over the theory's and these facts, then tag every literal.
 
-    def _reason(self, facts: Iterable[str | Literal], options: Options) -> Result:
+        ``goals`` (predicate name prefixes, e.g. ``("P_", "Q_")``): with at least
+        ``demand_min_facts`` distinct facts, tag only the literals those goals depend on
+        (``reasoner/demand.py``): each goal's tags are the same as without, and facts no goal can
+        reach are not even grounded. Below that size the whole theory is cheaper.
+        """
+        with gc_paused():
+            return self._reason(facts, options or Options(), goals, demand_min_facts)
+
+    def _demand(self, goals: tuple[str, ...], counts: dict[int, int]) -> DemandGrounder:
+        """The goal-directed grounder for these goals, planned again when the facts' sizes move."""
+        dg = self._demand_grounders.get(goals)
+        if dg is None or dg.stale(counts):
+            assert self.grounder is not None
+            dg = DemandGrounder(self.grounder, self._static_rules, goals, counts)
+            self._demand_grounders[goals] = dg
+        return dg
+
+    def prepare_like(self, old: Theory) -> None:
+        """Make goal-directed reasoning ready for the facts ``old`` saw last (before a swap).
+
+        A hot swap replaces a theory between two cycles; the first cycle of the new one would
+        otherwise parse every fact of a cluttered scene and plan its joins (hundreds of ms at 40
+        objects). This does that work off the control path, on the old theory's last facts.
+        """
+        if old._store is None or self.grounder is None:
+            return
+        given = list(old._store._given)  # a set replaced whole each cycle: safe to read here
+        with gc_paused():
+            store = FactStore(self._fact)
+            store.update(given)
+            self._store = store
+            for goals in list(old._demand_grounders):
+                self._demand(goals, store.counts())
+
+    def _demanded(
+        self, facts: list[str | Literal], goals: tuple[str, ...]
+    ) -> tuple[list[tuple[str, tuple]], list[tuple[int, str, tuple[str, ...]]], Callable]:
+        """Goal-directed grounding: (the kept facts, the instances, their places among ``facts``).
+
+        The facts go into the theory's :class:`FactStore`, which applies only what changed since
+        the last cycle; the few the goals demand come back out, in the order of their texts. Their
+        places (what an explanation cites) are found only if asked for.
+        """
+        store = self._store
+        if store is None:
+            store = self._store = FactStore(self._fact)
+        store.update(facts)
+        dg = self._demand(goals, store.counts())
+        instances, taken = dg.ground(store)
+        names = dg.names
+        kept: list[tuple[str, tuple]] = [(t, (None, ())) for t in store.loose_goals(goals)]
+        for pid, args in taken:
+            text = names[pid] + "(" + ",".join(args) + ")" if args else names[pid]
+            kept.append((text, (pid, args)))
+        kept.sort()
+        distinct = store.distinct()
+        return kept, instances, lambda: _places(facts, kept, distinct, self._fact)
+
+    def _reason(
+        self,
+        facts: Iterable[str | Literal],
+        options: Options,
+        goals: tuple[str, ...] | None,
+        demand_min_facts: int,
+    ) -> Result:
         t0 = time.perf_counter()
-        entries = list(dict(self._fact(f) for f in facts).items())  # distinct texts, in order
+        facts = facts if isinstance(facts, list) else list(facts)
+        instances: list[tuple[int, str, tuple[str, ...]]] = []
+        fact_places: Callable[[], list[int]] | None = None
+        if goals and self.grounder is not None and len(facts) >= demand_min_facts:
+            entries, instances, fact_places = self._demanded(facts, goals)
+        else:
+            entries = list(dict(self._fact(f) for f in facts).items())  # distinct texts, in order
+            if self.grounder is not None:
+                instances = self.grounder.ground([atom for _, atom in entries])
         # literals new in this cycle get ids after the theory's own, in a table of the cycle's
         # own: the theory is never changed by reasoning, and each cycle's arrays are sized by
         # what the cycle uses, not by every literal ever seen
@@ -300,11 +385,10 @@ class Theory:
             bodies.append(())
         n_fact_end = len(heads)
         inst_origin: list[int] = []
-        if self.grounder is not None:
-            g = self.grounder
+        if instances:
             n_g = self.n_ground
             tkinds = [t.kind for t in self.templates]
-            for ti, head_text, body_texts in g.ground([atom for _, atom in entries]):
+            for ti, head_text, body_texts in instances:
                 heads.append(intern(head_text))
                 kinds.append(tkinds[ti])
                 bodies.append(tuple([intern(b) for b in body_texts]))
@@ -325,6 +409,7 @@ class Theory:
             {"parse_ms": self.parse_ms, "ground_ms": (t1 - t0) * 1e3, "infer_ms": (t2 - t1) * 1e3},
             extra.ids,
             extra.texts,
+            fact_places=fact_places,
         )
 
     def _template_sup(self, heads, n_static, n_fact_end, inst_origin) -> list[tuple[int, int]]:
@@ -372,3 +457,21 @@ def _cycle(beats: list[tuple[str, str]]) -> list[str] | None:
     except graphlib.CycleError as err:
         return list(err.args[1])
     return None
+
+
+def _places(
+    facts: list[str | Literal], kept: list[tuple[str, tuple]], distinct: int, parse: Callable
+) -> list[int]:
+    """Each kept fact's place among the distinct facts given (what the whole grounding cites)."""
+    if distinct == len(facts):  # no two facts read alike: a fact's place is its index
+        at = dict(zip(facts, range(len(facts)), strict=True))
+        return [at[t] if t in at else _first_place(facts, t, parse) for t, _ in kept]
+    order: dict[str, int] = {}
+    for f in facts:
+        order.setdefault(parse(f)[0], len(order))
+    return [order[t] for t, _ in kept]
+
+
+def _first_place(facts: list[str | Literal], text: str, parse: Callable) -> int:
+    """The index of the fact that reads as ``text`` (given in another spelling, or a Literal)."""
+    return next(i for i, f in enumerate(facts) if parse(f)[0] == text)

@@ -134,7 +134,8 @@ def test_bad_payloads_on_infer_and_explain(target: Reasoner) -> None:
         (raw,) = target.get(keys.swap("pour"), payload)
         assert decode(raw, ErrorReply).code == code
     target.session.put(keys.theory("pour"), b"\x00" * (10 * 1024 * 1024))
-    wait_for(lambda: "ignored a put on kbs/reasoner/theory/pour: too_large" in target.log())
+    # a 10 MB put crosses the bus slowly on a loaded machine: wait for it, do not time it
+    wait_for(lambda: "ignored a put on kbs/reasoner/theory/pour: too_large" in target.log(), 60)
     _still_answers(target)
     (raw,) = target.get(keys.explain("pour"), ExplainRequest(literal="nothing(here)").encode())
     assert "not a literal" in decode(raw, InferReply).explanations["nothing(here)"]["text"]

@@ -223,3 +223,32 @@ def test_several_clients_at_once(shared: Reasoner) -> None:
     for t in threads:
         t.join(60)
     assert not errors and not any(t.is_alive() for t in threads)
+
+
+def test_a_cluttered_scene_is_decided_from_its_goals(shared: Reasoner) -> None:
+    """40 objects, ~9,000 facts a cycle: the decision is the whole theory's, from a few rules."""
+    import random
+
+    from reasoner import load_theory
+    from reasoner.bench import clutter_facts, clutter_scene
+
+    local = load_theory([THEORIES / "pour.dfl"])
+    rng = random.Random(11)
+    scene = clutter_scene(40, rng)
+    sub = shared.session.declare_subscriber(keys.decision("r1"))
+    time.sleep(0.3)
+    try:
+        for seq in range(200, 204):
+            facts = clutter_facts(scene, rng)
+            whole = local.reason(facts)
+            shared.session.put(keys.facts("r1"), _facts(seq, "pour", facts))
+            d = _next_decision(sub, timeout=30)
+            assert d.facts_seq == seq and d.error is None
+            assert (d.perform, d.query) == (whole.perform, whole.query)
+            assert sorted(d.rules) == d.perform
+            # asking for every conclusion grounds the whole theory again
+        shared.session.put(keys.facts("r1"), _facts(210, "pour", facts, conclusions=True))
+        d = _next_decision(sub, timeout=30)
+        assert sorted(d.conclusions["+d"]) == sorted(whole.to_json()["+d"])
+    finally:
+        sub.undeclare()
