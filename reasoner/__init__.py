@@ -10,6 +10,8 @@ Parse once, reason many times::
 Modules: ``syntax`` (lexer/parser, diagnostics, includes), ``loader`` (``load_theory``,
 ``parse_theory_text``), ``theory`` (the Theory: labels, superiority, the facts-independent
 arrays), ``interning`` (literal ids), ``grounding`` (semi-naive instantiation of rule templates),
+``demand`` (goal-directed grounding: a magic-sets rewrite for the
+``P_``/``Q_`` goals), ``factstore`` (the facts of the last cycle, updated by what changed),
 ``engine`` (the proof conditions, one linear worklist), ``result`` (the Result and Answer API),
 ``explain`` (proof graphs), ``bench`` (the benchmark families).
 """

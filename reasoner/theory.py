@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import gc
 import graphlib
+import threading
 import time
 from array import array
 from collections.abc import Callable, Iterable, Iterator
@@ -215,6 +216,7 @@ class Theory:
         )
         self._demand_grounders: dict[tuple[str, ...], DemandGrounder] = {}
         self._store: FactStore | None = None
+        self._demand_lock = threading.Lock()
         self._fact_cache: dict[str, tuple[str, tuple]] = {}
 
     @staticmethod
@@ -309,7 +311,8 @@ class Theory:
         """
         if old._store is None or self.grounder is None:
             return
-        given = list(old._store._given)  # a set replaced whole each cycle: safe to read here
+        with old._demand_lock:
+            given = list(old._store._given)
         with gc_paused():
             store = FactStore(self._fact)
             store.update(given)
@@ -326,19 +329,21 @@ class Theory:
         the last cycle; the few the goals demand come back out, in the order of their texts. Their
         places (what an explanation cites) are found only if asked for.
         """
-        store = self._store
-        if store is None:
-            store = self._store = FactStore(self._fact)
-        store.update(facts)
-        dg = self._demand(goals, store.counts())
-        instances, taken = dg.ground(store)
+        with self._demand_lock:  # the store is the last cycle's: one goal-directed call at a time
+            store = self._store
+            if store is None:
+                store = self._store = FactStore(self._fact)
+            store.update(facts)
+            dg = self._demand(goals, store.counts())
+            instances, taken = dg.ground(store)
+            distinct = store.distinct()
+            loose = store.loose_goals(goals)
         names = dg.names
-        kept: list[tuple[str, tuple]] = [(t, (None, ())) for t in store.loose_goals(goals)]
+        kept: list[tuple[str, tuple]] = [(t, (None, ())) for t in loose]
         for pid, args in taken:
             text = names[pid] + "(" + ",".join(args) + ")" if args else names[pid]
             kept.append((text, (pid, args)))
         kept.sort()
-        distinct = store.distinct()
         return kept, instances, lambda: _places(facts, kept, distinct, self._fact)
 
     def _reason(

@@ -39,6 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write the proof graph of the --explain literal(s) as Graphviz DOT",
     )
     parser.add_argument(
+        "--goals",
+        nargs="+",
+        metavar="PREFIX",
+        help="ground only what the literals whose predicate starts with a PREFIX depend on "
+        "(--goals P_ Q_: a decision's part; other literals are then left out)",
+    )
+    parser.add_argument(
         "--strict",
         action="store_true",
         help="treat warnings (duplicate labels, unbound head variables, no P_ rule) as errors",
@@ -73,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
         team_defeat=args.team_defeat == "on",
         well_founded=args.well_founded == "on",
     )
-    result = theory.reason(args.fact, options=options)
+    goals = tuple(args.goals) if args.goals else None
+    result = theory.reason(args.fact, options=options, goals=goals, demand_min_facts=0)
     explanations = [result.explain(e) for e in args.explain]
     if args.dot:
         if not explanations:

@@ -178,3 +178,16 @@ def test_a_theory_without_primitive_rules_warns_and_strict_refuses(tmp_path):
     t.write_text("r1: a => P_go\n")
     p = kbs("reason", str(t), "--strict", "--fact", "a", "--json")
     assert p.returncode == 0 and p.stderr == "" and json.loads(p.stdout)["perform"] == ["go"]
+
+
+def test_goals_leave_out_what_no_goal_depends_on(files):
+    args = ("reason", *files, "--fact", "near(cup,bowl)", "--fact=-isTilted(cup)", "--json")
+    whole = json.loads(kbs(*args).stdout)
+    p = kbs(*args, "--fact", "near(plate,fork)", "--goals", "P_", "Q_")
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["stats"]["grounding"] == "goals" and whole["stats"]["grounding"] == "whole"
+    assert out["perform"] == whole["perform"] == ["increaseTilting(cup)"]
+    assert "P_increaseTilting(cup)" in out["+d"]
+    # near(plate,fork) reaches no goal's rule: not even read into the program
+    assert all("plate" not in lit for key in ("+D", "-D", "+d", "-d") for lit in out[key])
