@@ -208,6 +208,8 @@ class ControlLoop:
         #: the state waiting for its command (None between states)
         self.pending: Pending | None = None
         self._reasoners: set[str] = set()
+        #: whether a reasoner token was ever seen: lockstep waits for the first (see waiting)
+        self.reasoner_seen = False
         self._answered: Command | None = None
         self._unknown_logged: set[str] = set()
         self._last_error = ""
@@ -244,6 +246,7 @@ class ControlLoop:
         """A reasoner liveliness token appeared (``alive``) or went away."""
         if alive:
             self._reasoners.add(token)
+            self.reasoner_seen = True
         else:
             self._reasoners.discard(token)
 
@@ -408,7 +411,10 @@ class ControlLoop:
             p.deadline = now + self.opts.decision_timeout
             p.next_repeat = now + self._repeat_period
         if not self.reasoner_alive:
-            return False
+            # gone: stop waiting (the safe stop follows). Not seen yet: a reasoner still starting
+            # (its token comes when it is ready); waiting for it keeps a lockstep run the same
+            # whichever process started first
+            return not self.reasoner_seen and now < p.deadline
         d = self.progress.decision
         if d is not None and d.facts_seq >= p.facts.seq:
             return False

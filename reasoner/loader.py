@@ -32,8 +32,13 @@ def serving_problems(theory: Theory, severity: str = "error") -> list[Diagnostic
     return [Diagnostic(main, 1, 1, NO_PRIMITIVE, severity)]
 
 
-def load_theory(paths: Iterable[str | Path], strict: bool = False) -> Theory:
-    """Read theory files (and their @includes); TheoryError listing every error."""
+def load_theory(paths: Iterable[str | Path] | str | Path, strict: bool = False) -> Theory:
+    """Read theory files (and their @includes); TheoryError listing every error.
+
+    ``paths``: the files, or one file (a string is a path, not a list of one-letter names).
+    """
+    if isinstance(paths, str | Path):
+        paths = [paths]
     with gc_paused():
         t0 = time.perf_counter()
         parsed = parse_sources([(str(p), None, None) for p in paths])

@@ -36,13 +36,20 @@ def run(args: argparse.Namespace) -> int:
     from kbs.commands.common import ask, fail, open_client
     from protocol import ProtocolError, SwapReply, SwapRequest, keys
     from protocol.keys import BadName, check_name
+    from reasoner import TheoryError
+    from reasoner.syntax import decode_utf8
 
     try:
         name = check_name(args.theory, "theory name")
-        with open(args.file, encoding="utf-8") as fh:
-            req = SwapRequest(source=fh.read())
+        with open(args.file, "rb") as fh:
+            # a file that is not UTF-8: its line and column, as the reasoner would say
+            req = SwapRequest(source=decode_utf8(fh.read(), args.file))
         req.validate()
-    except (BadName, OSError, UnicodeDecodeError, ProtocolError) as exc:
+    except TheoryError as exc:
+        for d in exc.diagnostics:
+            print(d, file=sys.stderr)
+        return 2
+    except (BadName, OSError, ProtocolError) as exc:
         return fail("swap", 2, str(exc))
     with open_client(args) as session:
         reply = ask("swap", session, keys.swap(name), req, SwapReply, args.timeout)

@@ -707,3 +707,34 @@ def test_the_safe_posture_ends_when_the_source_passes_its_most_upright(pr2, hold
     loop.on_reasoner(TOKEN, False)
     rig.cup = pin.SE3(pin.utils.rpyToMatrix(np.radians(30.0), 0, 0), base.translation)
     assert "safe posture" in rig.answer(10)[1].command.reason  # a new posture starts afresh
+
+
+def test_lockstep_waits_for_a_reasoner_still_starting(pr2, hold_q):
+    """Before the first token, lockstep waits (its decision may even come first): a run must not
+    depend on which process was up first."""
+    rig = Rig(pr2, hold_q(pr2), lockstep=True)
+    loop = rig.loop
+    loop.on_reasoner(TOKEN, False)
+    loop.reasoner_seen = False  # as a loop that never saw a token
+    loop.on_state(rig.state(0), 0.0)
+    assert loop.waiting(0.0) and loop.waiting(4.0)
+    loop.on_decision(rig.decision(1, ["moveUp(cup)"]), 4.1)
+    assert loop.waiting(4.2)  # the decision alone: still waiting for the token
+    loop.on_reasoner(TOKEN, True)
+    assert not loop.waiting(4.3)
+    assert moving(loop.command(4.3))
+    # once seen, a token that goes ends the wait at once (the safe stop)
+    loop.on_state(rig.state(5), 5.0)
+    loop.on_reasoner(TOKEN, False)
+    assert not loop.waiting(5.0)
+    assert stopped(loop.command(5.0), "reasoner liveliness token gone")
+
+
+def test_lockstep_gives_up_on_a_reasoner_that_never_comes(pr2, hold_q):
+    rig = Rig(pr2, hold_q(pr2), lockstep=True)
+    loop = rig.loop
+    loop.on_reasoner(TOKEN, False)
+    loop.reasoner_seen = False
+    loop.on_state(rig.state(0), 0.0)
+    assert loop.waiting(0.0) and loop.waiting(4.99) and not loop.waiting(5.0)
+    assert stopped(loop.command(5.0), "reasoner liveliness token gone")

@@ -95,6 +95,13 @@ def test_swap(start_reasoner, tmp_path: Path) -> None:
     out = kbs("swap", "pour", str(bad), "--connect", r.endpoint)
     assert out.returncode == 2 and PLACE.match(out.stderr.splitlines()[0])
     assert r.infer("pour", ["SourceRole(cup)"]).version == version
+    # a file that is not UTF-8: its place, before anything is sent
+    latin = tmp_path / "latin.dfl"
+    latin.write_bytes(b"r1: SourceRole(?s) => P_moveUp(?s)\n# caf\xe9\n")
+    out = kbs("swap", "pour", str(latin), "--connect", r.endpoint)
+    assert out.returncode == 2 and PLACE.match(out.stderr), out.stderr
+    assert out.stderr.startswith(f"{latin}:2:6: error: not UTF-8 text"), out.stderr
+    assert "Traceback" not in out.stderr
     assert (
         kbs(
             "swap", "pour", str(good), "--connect", loopback(free_port()), "--timeout", "1"
