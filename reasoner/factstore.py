@@ -4,8 +4,8 @@ Between two 10 Hz cycles of a cluttered scene a few facts of thousands change. G
 grounding (``reasoner/demand.py``) looks facts up by predicate and bound arguments; this store
 keeps those tables from cycle to cycle and applies only the difference of the two fact lists
 (two set differences in C), so the per-cycle cost in Python follows the change, not the scene.
-Lookups return insertion-ordered dict views, so a cycle's result does not depend on string
-hashing.
+Changes are applied in text order and lookups return insertion-ordered dict views, so what a
+cycle loads, and in which order, does not depend on string hashing.
 """
 
 from __future__ import annotations
@@ -42,10 +42,13 @@ class FactStore:
         given = set(facts)
         changed = self._given ^ given
         if changed:
-            for f in changed:  # drops first: a text given in a new spelling is never counted twice
+            # in text order, so the tables' order does not depend on string hashing; drops first,
+            # so a text given in a new spelling is never counted twice
+            changed_in_order = sorted(changed, key=str)
+            for f in changed_in_order:
                 if f not in given:
                     self._drop(self._entry.pop(f))
-            for f in changed:
+            for f in changed_in_order:
                 if f in given:
                     e = self._parse(f)
                     self._entry[f] = e
