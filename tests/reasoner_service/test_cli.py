@@ -100,7 +100,7 @@ def test_swap(start_reasoner, tmp_path: Path) -> None:
     latin.write_bytes(b"r1: SourceRole(?s) => P_moveUp(?s)\n# caf\xe9\n")
     out = kbs("swap", "pour", str(latin), "--connect", r.endpoint)
     assert out.returncode == 2 and PLACE.match(out.stderr), out.stderr
-    assert out.stderr.startswith(f"{latin}:2:6: error: not UTF-8 text"), out.stderr
+    assert out.stderr.startswith(f"{latin}:2:6: not UTF-8 text"), out.stderr
     assert "Traceback" not in out.stderr
     assert (
         kbs(
