@@ -451,11 +451,8 @@ class ControlLoop:
         lp = self.progress
         t = float(p.state.t)
         self._sim_seen = now  # busy with the sim's state until now: it was not silent
-        why = self.stop_reason(now)
-        said = why  # the status's reason: what changes with every state stays in the command's
-        if why.startswith("no decision for "):
-            said = "no decision for more than " + why.split("(> ", 1)[1].rstrip(")")
-        old = why.startswith("no decision for ")  # realtime: alive, but slower than 3 periods
+        # the status's reason (``said``) leaves out what changes with every state (the age)
+        why, said, old = self._stop(now)  # old: realtime, alive, but slower than 3 periods
         pace = ""  # realtime, ``step``: the decision is old, so it paces the robot
         if not why and not self.opts.lockstep:
             age = self.decision_age(t)
@@ -511,7 +508,12 @@ class ControlLoop:
         return Step(command=cmd, status=status)
 
     def stop_reason(self, now: float) -> str:
-        """Why the controller must not move now ('' when it may).
+        """Why the controller must not move now ('' when it may): see :meth:`_stop`."""
+        return self._stop(now)[0]
+
+    def _stop(self, now: float) -> tuple[str, str, bool]:
+        """(why the controller must not move now, '' when it may; the same without the
+        decision's age, for the status; whether it is a stale decision of a live reasoner).
 
         Both modes: no reasoner token, no decision yet. Lockstep: no decision on the latest
         facts (after the wait gave up). Realtime: no decision for ``STALE_PERIODS`` reasoner
@@ -519,26 +521,31 @@ class ControlLoop:
         ``STALE_PERIODS`` of its own intervals (a slow reasoner is not a lost one).
         """
         if not self.reasoner_alive:
-            return "reasoner liveliness token gone"
+            return "reasoner liveliness token gone", "reasoner liveliness token gone", False
         lp = self.progress
         d = lp.decision
         if d is None:
-            return "no decision yet"
+            return "no decision yet", "no decision yet", False
         if self.opts.lockstep:
             if d.facts_seq < lp.facts_seq:
                 timeout = self.opts.decision_timeout
-                return f"no decision on facts {lp.facts_seq} within {timeout:g} s"
-            return ""
+                late = f"no decision on facts {lp.facts_seq} within {timeout:g} s"
+                return late, late, False
+            return "", "", False
         age = now - lp.decision_wall
         period = 1.0 / self.opts.reason_hz
         # a slow reasoner's own pace: the longer of its last interval and its last answer time
         pace = max(lp.interval_s, lp.answer_s if math.isfinite(lp.answer_s) else 0.0)
+        limit = ""
         if self.task.safety.old_decision == "step" and pace > period:
             if age > STALE_PERIODS * pace:
-                return f"no decision for {age:.2f} s (> {STALE_PERIODS:g} times its {pace:.2f} s)"
+                limit = f"{STALE_PERIODS:g} times its {pace:.2f} s"
         elif age > STALE_PERIODS * period:
-            return f"no decision for {age:.2f} s (> {STALE_PERIODS:g} reasoner periods)"
-        return ""
+            limit = f"{STALE_PERIODS:g} reasoner periods"
+        if limit:
+            steady = f"no decision for more than {limit}"
+            return f"no decision for {age:.2f} s (> {limit})", steady, True
+        return "", "", False
 
     def _frame_poses(self, state: State) -> list[pin.SE3]:
         """Where the task's controlled frames are in ``state``: a held object's centre (the
