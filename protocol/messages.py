@@ -7,6 +7,7 @@ decision echoes ``facts_seq`` and the command echoes ``state_seq`` so lockstep c
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -14,7 +15,12 @@ import numpy as np
 
 from protocol.codec import Message, ProtocolError
 
-_MAX_FACTS = 10_000
+#: Most facts in one message: a cluttered table of 100 objects related pairwise sends ~58,000
+#: (``kbs bench reasoner --clutter``), ~2 MB, inside the codec's 4 MB payload limit.
+_MAX_FACTS = 100_000
+#: Most goal prefixes of an inference, and what one looks like (the start of a predicate name).
+_MAX_GOALS = 16
+_GOAL = re.compile(r"[A-Za-z_][\w]*")
 #: Largest sequence number accepted: 2**53, the largest integer every peer's float can hold, so
 #: a forged ``seq`` of 2**63 is refused on the wire instead of winning every later comparison.
 MAX_SEQ = 2**53
@@ -237,6 +243,8 @@ class InferRequest(Message):
 
     ``options`` keys: ``ambiguity`` (blocking|propagating), ``team_defeat`` and
     ``well_founded`` (bool). ``explain`` adds the proof of each primitive to the reply.
+    ``goals`` (predicate name prefixes, e.g. ``["P_", "Q_"]``): reason only about what the
+    literals of those predicates depend on (the result then leaves the others out).
     """
 
     SCHEMA = "kbs.InferRequest"
@@ -244,10 +252,18 @@ class InferRequest(Message):
     ask: list[str] = field(default_factory=list)
     options: dict[str, Any] = field(default_factory=dict)
     explain: bool = False
+    goals: list[str] = field(default_factory=list)
 
     def validate(self) -> None:
         if len(self.facts) > _MAX_FACTS:
             raise ProtocolError("too_large", f"kbs.InferRequest: more than {_MAX_FACTS} facts")
+        if len(self.goals) > _MAX_GOALS:
+            raise ProtocolError("too_large", f"kbs.InferRequest: more than {_MAX_GOALS} goals")
+        for g in self.goals:
+            if not _GOAL.fullmatch(g):
+                raise ProtocolError(
+                    "bad_field", f"kbs.InferRequest: goal {g!r} is not a predicate name prefix"
+                )
 
 
 @dataclass

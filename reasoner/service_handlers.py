@@ -171,7 +171,8 @@ class Handlers:
 
         def work() -> InferReply:
             """The inference and its reply, under the entry's lock."""
-            result = entry.theory.reason(req.facts, options=options)
+            goals = tuple(req.goals) or None  # asked for: goal-directed on any number of facts
+            result = entry.theory.reason(req.facts, options, goals=goals, demand_min_facts=0)
             out = result.to_json(asks=req.ask)
             explanations = None
             if req.explain:

@@ -231,6 +231,13 @@ def inference_parent(local: bool) -> argparse.ArgumentParser:
     add_on_off(p, "--team-defeat", "team defeat", "on" if local else None)
     add_on_off(p, "--well-founded", "well-founded loop detection", "on" if local else None)
     p.add_argument(
+        "--goals",
+        nargs="+",
+        metavar="PREFIX",
+        help="ground only what the literals whose predicate starts with a PREFIX depend on "
+        "(--goals P_ Q_: a decision's part; other literals are then left out)",
+    )
+    p.add_argument(
         "--json", action="store_true", help="print one JSON object (the same for reason and query)"
     )
     return p

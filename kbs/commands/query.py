@@ -79,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
         options["team_defeat"] = args.team_defeat == "on"
     if args.well_founded:
         options["well_founded"] = args.well_founded == "on"
-    req = InferRequest(facts=facts, ask=list(args.ask), options=options)
+    goals = list(args.goals or [])
+    req = InferRequest(facts=facts, ask=list(args.ask), options=options, goals=goals)
     with open_client(args) as session:
         reply = ask("query", session, keys.infer(name), req, InferReply, args.timeout)
         if isinstance(reply, int):

@@ -39,13 +39,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write the proof graph of the --explain literal(s) as Graphviz DOT",
     )
     parser.add_argument(
-        "--goals",
-        nargs="+",
-        metavar="PREFIX",
-        help="ground only what the literals whose predicate starts with a PREFIX depend on "
-        "(--goals P_ Q_: a decision's part; other literals are then left out)",
-    )
-    parser.add_argument(
         "--strict",
         action="store_true",
         help="treat warnings (duplicate labels, unbound head variables, no P_ rule) as errors",

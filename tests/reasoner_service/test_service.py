@@ -98,6 +98,20 @@ def test_infer_answers_what_kbs_reason_json_prints(shared: Reasoner) -> None:
     assert ex.explanations[lit]["nodes"] == local_ex["nodes"]
 
 
+def test_infer_with_goals_is_kbs_reason_with_goals(shared: Reasoner) -> None:
+    facts, perform = situation(2)
+    facts = [*facts, "near(plate,fork)", "Container(plate)"]
+    reply = shared.infer("pour", facts, goals=["P_", "Q_"])
+    args = [str(shared.folder / "pour.dfl")] + [f"--fact={f}" for f in facts]
+    local = _kbs_reason_json(*args, "--goals", "P_", "Q_")
+    _same_result(reply.result, local)
+    assert reply.result["perform"] == perform and reply.result["stats"]["grounding"] == "goals"
+    assert not any("plate" in lit for lit in reply.result["+D"])
+    for bad in (["P_("], ["x"] * 17):
+        (raw,) = shared.get(keys.infer("pour"), InferRequest(facts=facts, goals=bad).encode())
+        assert decode(raw, ErrorReply).code in ("bad_field", "too_large")
+
+
 def test_semantics_options_are_applied(shared: Reasoner) -> None:
     facts, _ = situation(0)
     blocking = shared.infer("pour", facts, options={"ambiguity": "blocking", "team_defeat": False})
@@ -225,6 +239,15 @@ def test_several_clients_at_once(shared: Reasoner) -> None:
     assert not errors and not any(t.is_alive() for t in threads)
 
 
+def _decision_on(sub: object, seq: int, timeout: float = 60.0) -> Decision:
+    """The decision on facts ``seq`` (a late one of an earlier test is passed over)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        d = _next_decision(sub, timeout=max(0.1, deadline - time.monotonic()))
+        if d.facts_seq == seq:
+            return d
+
+
 def test_a_cluttered_scene_is_decided_from_its_goals(shared: Reasoner) -> None:
     """40 objects, ~9,000 facts a cycle: the decision is the whole theory's, from a few rules."""
     import random
@@ -242,13 +265,13 @@ def test_a_cluttered_scene_is_decided_from_its_goals(shared: Reasoner) -> None:
             facts = clutter_facts(scene, rng)
             whole = local.reason(facts)
             shared.session.put(keys.facts("r1"), _facts(seq, "pour", facts))
-            d = _next_decision(sub, timeout=30)
-            assert d.facts_seq == seq and d.error is None
+            d = _decision_on(sub, seq)
+            assert d.error is None, d.error
             assert (d.perform, d.query) == (whole.perform, whole.query)
             assert sorted(d.rules) == d.perform
             # asking for every conclusion grounds the whole theory again
         shared.session.put(keys.facts("r1"), _facts(210, "pour", facts, conclusions=True))
-        d = _next_decision(sub, timeout=30)
+        d = _decision_on(sub, 210)
         assert sorted(d.conclusions["+d"]) == sorted(whole.to_json()["+d"])
     finally:
         sub.undeclare()
