@@ -73,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
         team_defeat=args.team_defeat == "on",
         well_founded=args.well_founded == "on",
     )
-    result = theory.reason(args.fact, options=options)
+    goals = tuple(args.goals) if args.goals else None
+    result = theory.reason(args.fact, options=options, goals=goals, demand_min_facts=0)
     explanations = [result.explain(e) for e in args.explain]
     if args.dot:
         if not explanations:
