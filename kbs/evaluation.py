@@ -47,26 +47,44 @@ def plan(
     return out
 
 
+def episode_config(ep: Episode, base: RunConfig) -> RunConfig:
+    """The run configuration of one episode: ``base`` with its task, goal, friction and seed."""
+    return dataclasses.replace(
+        base, task=ep.task, goal=ep.goal, friction=ep.friction, seed=ep.seed, lockstep=True
+    )
+
+
+def record_of(ep: Episode, result: RunResult) -> dict[str, Any]:
+    """The JSON record of one episode's run (what the table and ``--resume`` read)."""
+    return {"friction": ep.friction, "seed": ep.seed, **summarize(ep.task, ep.goal, result)}
+
+
 def run_episodes(
     episodes: Sequence[Episode],
     base: RunConfig,
     jobs: int = 1,
     on_done: Callable[[dict[str, Any]], None] | None = None,
+    cluster: str | None = None,
 ) -> list[tuple[dict[str, Any], RunResult]]:
-    """Run the episodes, ``jobs`` at a time; records in plan order with their raw results."""
+    """Run the episodes, ``jobs`` at a time; records in plan order with their raw results.
 
-    def one(ep: Episode) -> tuple[dict[str, Any], RunResult]:
-        cfg = dataclasses.replace(
-            base, task=ep.task, goal=ep.goal, friction=ep.friction, seed=ep.seed, lockstep=True
-        )
-        result = Launcher(cfg).run()
-        rec = {"friction": ep.friction, "seed": ep.seed, **summarize(ep.task, ep.goal, result)}
+    ``cluster``: a Ray address (or ``local``) to run them as tasks there (``kbs.cluster``).
+    """
+    configs = [episode_config(ep, base) for ep in episodes]
+    if cluster is not None:
+        from kbs.cluster import run_on_cluster
+
+        return run_on_cluster(episodes, configs, cluster, jobs=jobs, on_done=on_done)
+
+    def one(i: int) -> tuple[dict[str, Any], RunResult]:
+        result = Launcher(configs[i]).run()
+        rec = record_of(episodes[i], result)
         if on_done:
             on_done(rec)
         return rec, result
 
     with cf.ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        return list(pool.map(one, episodes))
+        return list(pool.map(one, range(len(episodes))))
 
 
 def _mean_std(xs: list[float]) -> tuple[float, float]:

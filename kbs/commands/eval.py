@@ -8,6 +8,7 @@ beside the paper's rows, CSV, plots, reasoning graphs at the paper's three stage
 Examples:
   kbs eval pour --goal 10,40,100 --friction 1,3 --runs 10 --json pour.json --report out/pour
   kbs eval drain --goal 10,40,70,100 --runs 10 --theory drain_precise
+  kbs eval pour --goal 40 --runs 100 --cluster head.example:6379 --json pour.json
 """
 
 from __future__ import annotations
@@ -50,6 +51,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write runs and summary (rewritten as each run ends, complete: false until the last)",
     )
     parser.add_argument("--report", type=Path, metavar="DIR", help="write the report folder")
+    parser.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run the episodes as tasks on the Ray cluster at ADDRESS (host:port of its head, "
+        "or 'local' for a throwaway one-node cluster of --jobs CPUs); needs the cluster extra",
+    )
     parser.add_argument(
         "--resume",
         action="store_true",
@@ -128,7 +135,14 @@ def run(args: argparse.Namespace) -> int:
                 order = sorted(finished, key=lambda r: r["seed"])
                 save_json(args.json, args.task, theory, order, complete=False, robot=args.robot)
 
-    pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done)
+    from kbs.cluster import ClusterError
+
+    try:
+        pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done, cluster=args.cluster)
+    except ClusterError as exc:
+        bar.close()
+        print(f"kbs eval: {exc}", file=sys.stderr)
+        return 2
     bar.close()
     records = sorted(finished, key=lambda r: r["seed"])  # the resumed runs and this eval's
     rows = summary(records)
