@@ -51,32 +51,53 @@ def plan(
     return out
 
 
+def episode_config(ep: Episode, base: RunConfig) -> RunConfig:
+    """The run configuration of one episode: ``base`` with its task, goal, friction and seed
+    (and a suite variation's robot and scene)."""
+    cfg = dataclasses.replace(
+        base, task=ep.task, goal=ep.goal, friction=ep.friction, seed=ep.seed, lockstep=True
+    )
+    if ep.variation is not None:
+        cfg = dataclasses.replace(cfg, robot=ep.robot or base.robot, scene=ep.scene)
+    return cfg
+
+
+def record_of(ep: Episode, cfg: RunConfig, result: RunResult) -> dict[str, Any]:
+    """The JSON record of one episode's run (what the table and ``--resume`` read)."""
+    head: dict[str, Any] = {}
+    if ep.variation is not None:  # only then: the records of a plain eval stay as they were
+        head = {"variation": ep.variation, "robot": cfg.robot}
+    rec = {**head, "friction": ep.friction, "seed": ep.seed}
+    rec.update(summarize(ep.task, ep.goal, result))
+    return rec
+
+
 def run_episodes(
     episodes: Sequence[Episode],
     base: RunConfig,
     jobs: int = 1,
     on_done: Callable[[dict[str, Any]], None] | None = None,
+    cluster: str | None = None,
 ) -> list[tuple[dict[str, Any], RunResult]]:
-    """Run the episodes, ``jobs`` at a time; records in plan order with their raw results."""
+    """Run the episodes, ``jobs`` at a time; records in plan order with their raw results.
 
-    def one(ep: Episode) -> tuple[dict[str, Any], RunResult]:
-        cfg = dataclasses.replace(
-            base, task=ep.task, goal=ep.goal, friction=ep.friction, seed=ep.seed, lockstep=True
-        )
-        if ep.variation is not None:
-            cfg = dataclasses.replace(cfg, robot=ep.robot or base.robot, scene=ep.scene)
-        result = Launcher(cfg).run()
-        head: dict[str, Any] = {}
-        if ep.variation is not None:  # only then: the records of a plain eval stay as they were
-            head = {"variation": ep.variation, "robot": cfg.robot}
-        rec = {**head, "friction": ep.friction, "seed": ep.seed}
-        rec.update(summarize(ep.task, ep.goal, result))
+    ``cluster``: a Ray address (or ``local``) to run them as tasks there (``kbs.cluster``).
+    """
+    configs = [episode_config(ep, base) for ep in episodes]
+    if cluster is not None:
+        from kbs.cluster import run_on_cluster
+
+        return run_on_cluster(episodes, configs, cluster, jobs=jobs, on_done=on_done)
+
+    def one(i: int) -> tuple[dict[str, Any], RunResult]:
+        result = Launcher(configs[i]).run()
+        rec = record_of(episodes[i], configs[i], result)
         if on_done:
             on_done(rec)
         return rec, result
 
     with cf.ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        return list(pool.map(one, episodes))
+        return list(pool.map(one, range(len(episodes))))
 
 
 def _mean_std(xs: list[float]) -> tuple[float, float]:

@@ -10,6 +10,7 @@ Examples:
   kbs eval pour --theory pour_precise --scene scenes/wide-bowl.toml --runs 5
   kbs eval pour --theory pour_precise --suite evals/generalization-pour.toml --json gen.json
   kbs eval drain --goal 10,40,70,100 --runs 10 --theory drain_precise
+  kbs eval pour --goal 40 --runs 100 --cluster head.example:6379 --json pour.json
 """
 
 from __future__ import annotations
@@ -63,6 +64,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write runs and summary (rewritten as each run ends, complete: false until the last)",
     )
     parser.add_argument("--report", type=Path, metavar="DIR", help="write the report folder")
+    parser.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run the episodes as tasks on the Ray cluster at ADDRESS (host:port of its head, "
+        "or 'local' for a throwaway one-node cluster of --jobs CPUs); needs the cluster extra",
+    )
     parser.add_argument(
         "--resume",
         action="store_true",
@@ -203,7 +210,14 @@ def run(args: argparse.Namespace) -> int:
                     suite=suite_rec,
                 )
 
-    pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done)
+    from kbs.cluster import ClusterError
+
+    try:
+        pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done, cluster=args.cluster)
+    except ClusterError as exc:
+        bar.close()
+        print(f"kbs eval: {exc}", file=sys.stderr)
+        return 2
     bar.close()
     records = sorted(finished, key=in_order)  # the resumed runs and this eval's
     rows = summary(records)
