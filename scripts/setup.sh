@@ -2,7 +2,7 @@
 # Set up kbs on a fresh machine: uv (from PyPI), the locked Python environment in .venv/ with the
 # project installed (so .venv/bin/kbs is the CLI), and, when run as root on Debian, the system
 # libraries for offscreen rendering (OSMesa) and graph rendering (Graphviz's `dot`).
-# Usage: scripts/setup.sh [--dev]    (--dev adds pytest, hypothesis and ruff)
+# Usage: scripts/setup.sh [--dev]    (--dev adds pytest, hypothesis, ruff and Ray)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -26,7 +26,8 @@ elif [ ${#need[@]} -gt 0 ]; then
 fi
 
 if [ "${1:-}" = "--dev" ]; then
-  $UV sync --frozen --quiet
+  # the tests also start a Ray head (kbs eval --cluster): the cluster extra comes with --dev
+  $UV sync --frozen --quiet --extra cluster
 else
   $UV sync --frozen --quiet --no-dev
 fi
