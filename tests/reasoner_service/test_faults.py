@@ -100,7 +100,7 @@ BAD_REQUESTS = [
     (_infer(facts=["p(?x)"]), "bad_literal"),
     (_infer(facts=[""]), "bad_literal"),
     (_infer(facts=[], ask=["p(?x"]), "bad_literal"),
-    (_infer(facts=["x"] * 10_001), "too_large"),
+    (_infer(facts=["x"] * 100_001), "too_large"),
     (_infer(facts=["p(" * 5000]), "bad_literal"),
     (b"\x00" * (10 * 1024 * 1024), "too_large"),
 ]
