@@ -59,6 +59,7 @@ from __future__ import annotations
 import logging
 import math
 import secrets
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -228,6 +229,12 @@ class ControlLoop:
         self._sim_seen = -math.inf
         self._sim_last: tuple[int, float] | None = None
         self._joint_set = frozenset(model.joint_names)
+        #: wall seconds of the current state's ``on_state``, and the latest tick's total (ms):
+        #: ``Status.timing["tick_ms"]``, measured, never acted on
+        self._state_s = 0.0
+        self._tick_ms: float | None = None
+        #: the twists (in C, per frame) of the latest servo tick: ``Status.frames``
+        self._twists: dict[str, np.ndarray] = {}
         #: refusals by (key, reason kind): how many, and when one was last logged
         self.refused: dict[tuple[str, str], int] = {}
         self._refusal_logged: dict[tuple[str, str], float] = {}
@@ -313,6 +320,14 @@ class ControlLoop:
         the step is empty. Raises when the state cannot be used (no roles, an object missing,
         ...): the service reports it with :meth:`failed` and goes on with the next state.
         """
+        start = time.perf_counter()
+        try:
+            return self._on_state(state, now)
+        finally:
+            self._state_s = time.perf_counter() - start
+
+    def _on_state(self, state: State, now: float) -> Step:
+        """:meth:`on_state` without its timing."""
         why = self.admit(state, now)
         if why:
             self.refuse(keys.state(self.opts.robot), why.split(":")[0], why, now)
@@ -438,6 +453,14 @@ class ControlLoop:
 
     def command(self, now: float) -> Step:
         """The pending state's command: safe stop, done, or the servo's joint velocities."""
+        start = time.perf_counter()
+        step = self._step(now)
+        if step.command is not None:  # a tick: this state's facts plus its command
+            self._tick_ms = 1e3 * (self._state_s + time.perf_counter() - start)
+        return step
+
+    def _step(self, now: float) -> Step:
+        """:meth:`command` without its timing."""
         p = self.pending
         if p is None:
             return Step()
@@ -461,6 +484,7 @@ class ControlLoop:
                     pace = f"{limit}: a step of {safety.step_rad:g} rad or {safety.step_m:g} m each"
                     if self.step_left() <= 1e-9 and not self._finishing():  # hold until the next
                         self.servo.stop()
+                        self._twists = {}
                         hold = f"{pace}, waiting for the next ({age:.2f} s old)"
                         cmd = self._command(
                             p.state, np.zeros(self.model.nv), stop=True, reason=hold
@@ -479,9 +503,11 @@ class ControlLoop:
             if posture:  # the safe posture: e.g. turn the source back upright, then hold
                 hints = servo_hints(p.scene, self.semint, self.interp.memory)
                 res = self.servo.tick(p.q, posture, hints)
+                self._twists = res.twists
                 cmd = self._command(p.state, res.qdot, reason=f"safe posture: {why}")
             else:
                 self.servo.stop()
+                self._twists = {}
                 cmd = self._command(p.state, np.zeros(self.model.nv), stop=True, reason=why)
             status = None
             if p.reasoning or lp.phase != "safe_stop" or lp.reason != said:
@@ -494,6 +520,7 @@ class ControlLoop:
         self._posture_least = None  # following decisions: a next posture starts afresh
         hints = servo_hints(p.scene, self.semint, self.interp.memory)
         res = self.servo.tick(p.q, d.perform, hints)
+        self._twists = res.twists
         for prim in res.unknown:
             if prim not in self._unknown_logged:
                 self._unknown_logged.add(prim)
@@ -645,6 +672,8 @@ class ControlLoop:
             out["slow"] = 1.0 if slow and not self.opts.lockstep else 0.0
         if lp.decision is not None and "total_ms" in lp.decision.timing:
             out["reasoner_ms"] = float(lp.decision.timing["total_ms"])
+        if self._tick_ms is not None:
+            out["tick_ms"] = round(self._tick_ms, 4)
         return out
 
     def status(
@@ -665,7 +694,26 @@ class ControlLoop:
             facts=dict(lp.last_literals),
             outcome=outcome or {},
             timing=self.timing(t),
+            frames=self.frames(),
         )
+
+    def frames(self) -> dict[str, dict[str, list[float]]]:
+        """``Status.frames``: each controlled frame's world pose and its latest twist (world)."""
+        if not self.servo.started:
+            return {}
+        R = self.servo.R_wc
+        out: dict[str, dict[str, list[float]]] = {}
+        for f in self.task.frames:
+            T = self.servo.tasks[f.name][0].placement(self.model)
+            x, y, z, w = pin.Quaternion(T.rotation).coeffs()
+            xi = self._twists.get(f.name, np.zeros(6))
+            twist = np.concatenate([R @ xi[:3], R @ xi[3:]])
+            out[f.name] = {
+                "pos": [float(v) for v in T.translation],
+                "quat": [float(w), float(x), float(y), float(z)],
+                "twist": [float(v) for v in twist],
+            }
+        return out
 
     def failed(self, state: State, exc: Exception) -> Step:
         """A state that could not be used: the ``failed`` status, once per distinct error.
@@ -693,6 +741,7 @@ class ControlLoop:
         self._sent.clear()
         self._sim_last = None
         self.moved, self._poses = 0.0, []
+        self._twists, self._tick_ms = {}, None
 
     # --- one state, inside ---------------------------------------------------------------------
 

@@ -209,7 +209,10 @@ class Status(Message):
     decision in use, on the controller's clock), ``max_decision_age_s`` (the limit past which it
     holds its safe posture), ``answer_s`` (facts sent -> their decision received, the latest),
     ``reasoner_period_s`` (the period facts are sent at) and ``reasoner_ms`` (the reasoner's own
-    ``total_ms``); ``slow`` is 1.0 while decisions arrive slower than the period.
+    ``total_ms``); ``slow`` is 1.0 while decisions arrive slower than the period; ``tick_ms`` is
+    the wall time of the controller's latest tick (facts, twist and QP; ms). ``frames`` gives, per
+    controlled frame, its world pose and the twist last commanded to it (world axes, linear then
+    angular): ``{"pos": [x, y, z], "quat": [w, x, y, z], "twist": [6]}``, for viewers.
     """
 
     SCHEMA = "kbs.Status"
@@ -222,6 +225,7 @@ class Status(Message):
     facts: dict[str, float | None] = field(default_factory=dict)
     outcome: dict[str, Any] = field(default_factory=dict)
     timing: dict[str, float] = field(default_factory=dict)
+    frames: dict[str, dict[str, list[float]]] = field(default_factory=dict)
 
     PHASES = ("starting", "running", "safe_stop", "done", "failed")
 

@@ -707,3 +707,15 @@ def test_the_safe_posture_ends_when_the_source_passes_its_most_upright(pr2, hold
     loop.on_reasoner(TOKEN, False)
     rig.cup = pin.SE3(pin.utils.rpyToMatrix(np.radians(30.0), 0, 0), base.translation)
     assert "safe posture" in rig.answer(10)[1].command.reason  # a new posture starts afresh
+
+
+def test_statuses_carry_the_tick_time_and_the_task_frames_for_viewers(rig):
+    """``Status.timing["tick_ms"]`` (the latest tick) and ``Status.frames`` (pose, twist)."""
+    rig.answer(0)
+    rig.loop.on_decision(rig.decision(1, ["moveUp(cup)"], []), 0.0)
+    steps = [rig.answer(k) for k in range(1, 11)]
+    status = [cmd.status for _, cmd in steps if cmd.status is not None][-1]
+    assert status.timing["tick_ms"] > 0
+    (frame,) = status.frames.values()
+    assert len(frame["pos"]) == 3 and len(frame["quat"]) == 4 and len(frame["twist"]) == 6
+    assert frame["twist"][2] > 0  # moveUp: up in the world
