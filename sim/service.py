@@ -94,8 +94,44 @@ def scene_description(world: World) -> dict[str, Any]:
             "counts": {g: len(b) for g, b in info.groups.items()},
             "goal": info.params.get("goal", 0),
             "params": info.params,
+            "statics": static_geoms(world),
         }
     )
+
+
+def static_geoms(world: World) -> list[dict[str, Any]]:
+    """The world's fixed boxes and cylinders outside the containers (the table, obstacles).
+
+    For viewers (``kbs up --rerun``): ``{"name", "type": box|cylinder, "size" (MuJoCo's
+    half sizes), "pos", "quat" [w, x, y, z], "rgba"}`` in the world; the controller reads none.
+    """
+    import mujoco
+
+    m, d = world.model, world.data
+    kinds = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder"}
+    skip = {c.body for c in world.info.containers.values()}
+    out: list[dict[str, Any]] = []
+    for g in range(m.ngeom):
+        b = int(m.geom_bodyid[g])
+        kind = kinds.get(int(m.geom_type[g]))
+        body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or ""
+        if kind is None or b == 0 or m.body_parentid[b] != 0 or m.body_jntnum[b] > 0:
+            continue
+        if body in skip:
+            continue
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, d.geom_xmat[g])
+        out.append(
+            {
+                "name": mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"{body}_{g}",
+                "type": kind,
+                "size": m.geom_size[g].tolist(),
+                "pos": d.geom_xpos[g].tolist(),
+                "quat": quat.tolist(),
+                "rgba": m.geom_rgba[g].tolist(),
+            }
+        )
+    return out
 
 
 def make_state(world: World, seq: int, lockstep: bool, scene: dict[str, Any]):
