@@ -2,8 +2,9 @@
 
 Rendering needs an OpenGL backend; on a machine without a display set ``MUJOCO_GL=osmesa``
 (Debian package ``libosmesa6``), which :func:`ensure_gl_backend` does when no display exists.
-OSMesa renders a 640x360 frame in about 0.3 s on this CPU, so frames are taken at ``fps`` of sim
-time (10 by default), not every control period.
+OSMesa renders a 960x540 frame in well under a second on this CPU, so frames are taken at
+``fps`` of sim time (10 by default), not every control period. The camera is close enough that a
+single 5 mm particle, and one on the table, is a few pixels wide.
 """
 
 from __future__ import annotations
@@ -33,10 +34,12 @@ class Recorder:
     animated GIF with Pillow, anything else is a directory of ``frame_00000.png`` files.
     """
 
-    def __init__(self, world, path: str, fps: float = 10.0, size: tuple[int, int] = (640, 360)):
+    def __init__(self, world, path: str, fps: float = 10.0, size: tuple[int, int] = (960, 540)):
         ensure_gl_backend()
         import mujoco
 
+        vis = world.model.vis.global_  # the offscreen buffer must hold a frame of that size
+        vis.offwidth, vis.offheight = max(vis.offwidth, size[0]), max(vis.offheight, size[1])
         self.world, self.path, self.fps = world, Path(path), fps
         self.kind = {".mp4": "mp4", ".gif": "gif"}.get(self.path.suffix.lower(), "png")
         if self.kind == "mp4" and shutil.which("ffmpeg") is None:
@@ -44,7 +47,7 @@ class Recorder:
         self.renderer = mujoco.Renderer(world.model, size[1], size[0])
         self.camera = mujoco.MjvCamera()
         self._aim()
-        self.frames: list[np.ndarray] = []
+        self.frames: list = []  # GIF: palette images (PIL)
         self.count = 0
         self.next_t = 0.0
         self._ffmpeg = None
@@ -76,17 +79,17 @@ class Recorder:
             )
 
     def _aim(self) -> None:
-        """Look at the source and destination from the front-left, above the table."""
+        """Look at the source and destination from the front-left, above the table, close."""
         roles = self.world.info.roles
         pts = [self.world.container_pose(roles["destination"])[0]]
         src = roles.get("source")
         if src in self.world.info.containers:
             pts.append(self.world.container_pose(src)[0])
         centre = np.mean(pts, axis=0)
-        self.camera.lookat[:] = centre + np.array([0.0, 0.0, 0.1])
-        self.camera.distance = 1.6 + 0.5 * float(np.ptp(np.array(pts)[:, 1]))
+        self.camera.lookat[:] = centre + np.array([0.0, 0.0, 0.02])
+        self.camera.distance = 0.7 + 0.6 * float(np.ptp(np.array(pts)[:, 1]))
         self.camera.azimuth = 200.0
-        self.camera.elevation = -25.0
+        self.camera.elevation = -30.0
 
     def maybe_capture(self) -> None:
         """Take a frame if the world's time has reached the next frame time."""
@@ -100,8 +103,12 @@ class Recorder:
             from PIL import Image
 
             Image.fromarray(img).save(self.path / f"frame_{self.count - 1:05d}.png")
-        elif self.kind == "gif":
-            self.frames.append(img.copy())
+        elif self.kind == "gif":  # kept as palette images: a third of the memory of RGB
+            from PIL import Image
+
+            self.frames.append(
+                Image.fromarray(img).quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+            )
         else:
             assert self._ffmpeg is not None and self._ffmpeg.stdin is not None
             self._ffmpeg.stdin.write(img.tobytes())
@@ -109,9 +116,7 @@ class Recorder:
     def close(self) -> None:
         """Finish the file and free the GL context."""
         if self.kind == "gif" and self.frames:
-            from PIL import Image
-
-            images = [Image.fromarray(f) for f in self.frames]
+            images = self.frames
             images[0].save(
                 self.path,
                 save_all=True,

@@ -71,6 +71,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="record offscreen: PNG directory, .gif, or .mp4 (ffmpeg)",
     )
     parser.add_argument("--record-fps", type=float, default=10.0)
+    parser.add_argument(
+        "--record-size",
+        type=_size,
+        default=(960, 540),
+        metavar="WxH",
+        help="frame size of --record (default 960x540)",
+    )
+
+
+def _size(text: str) -> tuple[int, int]:
+    """``WxH`` as a pair of positive ints."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH, got {text!r}") from None
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive size, got {text!r}")
+    return w, h
 
 
 def scene_config(args: argparse.Namespace):
@@ -121,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         from sim.render import Recorder
 
         try:
-            recorder = Recorder(world, args.record, fps=args.record_fps)
+            recorder = Recorder(world, args.record, fps=args.record_fps, size=args.record_size)
         except RuntimeError as exc:  # no ffmpeg for .mp4, no GL context
             log.error("cannot record to %s: %s", args.record, exc)
             return 2
