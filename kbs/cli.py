@@ -27,6 +27,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("controller", "controller", "run the knowledge-based servoing controller as a service"),
     ("up", "up", "start reasoner, sim and controller together and follow the task"),
     ("demo", "demo", "the closed-loop pouring demo with a short report"),
+    ("view", "view", "open a recording (.rrd) or a --journal file in the Rerun viewer"),
     ("eval", "eval", "run closed-loop episodes and tabulate them beside the paper"),
     ("soak", "soak", "closed-loop episodes back to back under injected faults, with a report"),
     ("tabulate", "tabulate", "merge the JSON files of several evals into one table"),

@@ -47,18 +47,32 @@ def plan(
     return out
 
 
+def recording_name(ep: Episode) -> str:
+    """The file name of an episode's recording: task, goal, friction and seed."""
+    goal = "default" if ep.goal is None else f"{ep.goal:g}"
+    friction = "default" if ep.friction is None else f"{ep.friction:g}"
+    return f"{ep.task}-goal{goal}-friction{friction}-seed{ep.seed}.rrd"
+
+
 def run_episodes(
     episodes: Sequence[Episode],
     base: RunConfig,
     jobs: int = 1,
     on_done: Callable[[dict[str, Any]], None] | None = None,
+    record_dir: Path | None = None,
 ) -> list[tuple[dict[str, Any], RunResult]]:
-    """Run the episodes, ``jobs`` at a time; records in plan order with their raw results."""
+    """Run the episodes, ``jobs`` at a time; records in plan order with their raw results.
+
+    ``record_dir``: a Rerun recording of each episode there (``recording_name``)."""
 
     def one(ep: Episode) -> tuple[dict[str, Any], RunResult]:
         cfg = dataclasses.replace(
             base, task=ep.task, goal=ep.goal, friction=ep.friction, seed=ep.seed, lockstep=True
         )
+        if record_dir is not None:
+            from kbs.record.sinks import RerunTarget
+
+            cfg.rerun = RerunTarget(save=record_dir / recording_name(ep))
         result = Launcher(cfg).run()
         rec = {"friction": ep.friction, "seed": ep.seed, **summarize(ep.task, ep.goal, result)}
         if on_done:

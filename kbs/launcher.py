@@ -76,6 +76,9 @@ class RunConfig:
     record: str | None = None
     #: write every reasoning cycle (facts with values, decision, sim measures) as a JSON line
     journal: Path | None = None
+    #: a Rerun recording of the run (``kbs.record.sinks.RerunTarget``: viewer, web, file), made
+    #: from the follower's messages; None: none
+    rerun: Any = None
     theories_dir: Path = REPO / "theories"
     max_sim_s: float = 120.0
     max_wall_s: float = 900.0
@@ -124,6 +127,8 @@ class RunResult:
     crashed: str = ""
     #: the folder of the children's logs
     log_dir: str = ""
+    #: decisions that kept the primitives but changed the rules behind them
+    rule_changes: int = 0
 
 
 def _death_signal() -> Callable[[], None] | None:
@@ -271,6 +276,19 @@ class Launcher:
             return True
         return grace_over and follow.end is None and follow.ending is None
 
+    def _recorder(self) -> Any:
+        """The Rerun recorder of this run, when asked for (``cfg.rerun``), else None."""
+        if not self.cfg.rerun:
+            return None
+        from kbs.record.recorder import Recorder
+
+        name = f"{self.cfg.task} {self.cfg.robot} {self.cfg.theory_name} seed {self.cfg.seed}"
+
+        def say(text: str) -> None:
+            self.on_event(TraceEvent(0.0, "rerun", text))
+
+        return Recorder(self.cfg.rerun, self.cfg.robot, name, self.cfg.theories_dir, say)
+
     # -- the run -----------------------------------------------------------------------------
 
     def run(self) -> RunResult:
@@ -289,7 +307,8 @@ class Launcher:
             secure = Profile(self.cfg.secure, "viewer")
             endpoint = self.endpoint = tls_endpoint(endpoint)
         start_wall = time.monotonic()
-        follow = _Follower(self.cfg, self.on_event)
+        recorder = self._recorder()
+        follow = _Follower(self.cfg, self.on_event, tap=recorder.take if recorder else None)
         ended, message, crashed = "timeout", "", ""
         old_handlers = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
         main_thread = threading.current_thread() is threading.main_thread()
@@ -379,6 +398,9 @@ class Launcher:
             pass
         finally:
             follow.close()
+            if recorder is not None:
+                recorder.close()
+                self.on_event(TraceEvent(follow.sim_time, "rerun", recorder.summary()))
             self.stop(grace=120.0 if self.cfg.record else 5.0)  # a recorder writes on exit
             if main_thread:
                 for sig, handler in old_handlers.items():
@@ -395,6 +417,7 @@ class Launcher:
             logs={k: str(v) for k, v in self.logs.items()},
             crashed=crashed,
             log_dir=str(self.log_dir or ""),
+            rule_changes=follow.rule_changes,
         )
 
 
@@ -423,8 +446,17 @@ def _follower_session(endpoint: str, secure: Any = None) -> Iterator[Any]:
 class _Follower:
     """Reads the bus traffic of one run: the trace, the time series, and whether it has ended."""
 
-    def __init__(self, cfg: RunConfig, on_event: Callable[[TraceEvent], None]) -> None:
+    def __init__(
+        self,
+        cfg: RunConfig,
+        on_event: Callable[[TraceEvent], None],
+        tap: Callable[[str, Any], None] | None = None,
+    ) -> None:
         self.cfg, self.on_event = cfg, on_event
+        #: gets each decoded message the follower counts (kind, message): the recorder
+        self.tap = tap or (lambda kind, msg: None)
+        #: decisions whose primitives stayed and whose rules changed (counted, said with -v)
+        self.rule_changes = 0
         self.decisions: list[dict[str, Any]] = []
         self.series: list[tuple[float, dict[str, float], list[str]]] = []
         self.measures: dict[str, float] = {}
@@ -546,6 +578,7 @@ class _Follower:
             if isinstance(f, p.ProtocolError):
                 return
             self._last_facts_seq = max(self._last_facts_seq, f.seq)
+            self.tap("facts", f)
             self._facts[f.seq] = {
                 "facts": f.facts,
                 "goal": f.goal,
@@ -564,6 +597,7 @@ class _Follower:
                 return  # a state after the final status does not count
             if not self._from_our_sim(st):
                 return
+            self.tap("state", st)
             self.sim_time, self.measures = st.t, dict(st.measures)
             self._measures_at[st.t] = self.measures
             _keep_newest(self._measures_at, 256)
@@ -586,6 +620,7 @@ class _Follower:
                 self.on_event(TraceEvent(d.t, "error", f"reasoner: {d.error}"))
             again = d.facts_seq in self._journaled  # the answer to facts sent twice
             if d.facts_seq != p.Decision.UNREAD and not again:
+                self.tap("decision", d)
                 self._journaled.add(d.facts_seq)
                 self._last_decided = max(self._last_decided, d.facts_seq)
                 self._check_pace(d.t, float(d.timing.get("total_ms", 0.0)) / 1000.0)
@@ -596,7 +631,10 @@ class _Follower:
                 self.finish()  # the run's last decision is in
             rules = {k: sorted(v) for k, v in d.rules.items()}
             if sorted(d.perform) != self.perform or rules != self._rules:
-                # a new primitive set, or the same one now concluded by other rules
+                # a new primitive set (a trace line), or the same one now concluded by other
+                # rules (counted; a "rules" line, which the trace shows only with -v)
+                kind = "decision" if sorted(d.perform) != self.perform else "rules"
+                self.rule_changes += kind == "rules"
                 self.perform, self._rules = sorted(d.perform), rules
                 why = "; ".join(
                     f"{prim} <= {','.join(d.rules.get(prim, [])) or '?'}" for prim in self.perform
@@ -614,13 +652,12 @@ class _Follower:
                     self._entries_awaiting[d.facts_seq] = entry
                     _keep_newest(self._entries_awaiting, 64)
                 text = f"perform {', '.join(self.perform) or 'nothing'}"
-                self.on_event(
-                    TraceEvent(d.t, "decision", text + (f"  [{why}]" if why else ""), entry)
-                )
+                self.on_event(TraceEvent(d.t, kind, text + (f"  [{why}]" if why else ""), entry))
         elif kind == "status":
             s = p.try_decode(payload, p.Status)
             if isinstance(s, p.ProtocolError) or self.ending is not None:
                 return
+            self.tap("status", s)
             if s.phase != self._last_phase and s.phase in ("safe_stop", "running"):
                 if s.phase == "safe_stop" or self._last_phase == "safe_stop":
                     self.on_event(TraceEvent(s.t, s.phase, s.reason or s.phase))
@@ -642,6 +679,7 @@ class _Follower:
             ev = p.try_decode(payload, p.TheoryEvent)
             if isinstance(ev, p.ProtocolError) or ev.kind == "loaded":
                 return
+            self.tap("event", ev)
             if ev.kind == "rejected":
                 text = f"{ev.name} refused, still {ev.version or 'none'}"
                 self.on_event(TraceEvent(self.sim_time, "theory", text))

@@ -51,6 +51,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--report", type=Path, metavar="DIR", help="write the report folder")
     parser.add_argument(
+        "--record",
+        type=Path,
+        metavar="DIR",
+        help="write a Rerun recording of each run there (kbs view FILE opens one)",
+    )
+    parser.add_argument(
         "--resume",
         action="store_true",
         help="keep the runs already in --json FILE (an interrupted eval) and run only the rest",
@@ -108,6 +114,14 @@ def run(args: argparse.Namespace) -> int:
         have = {run_key(r) for r in finished}
         episodes = [ep for ep in episodes if key(ep) not in have]
         print(f"resuming: {len(finished)} runs kept, {len(episodes)} to run", file=sys.stderr)
+    if args.record is not None:
+        from kbs.record.sinks import RecordingUnavailable, import_rerun
+
+        try:
+            import_rerun()
+        except RecordingUnavailable as exc:
+            print(f"kbs eval: --record: {exc}", file=sys.stderr)
+            return 2
     base = RunConfig(
         task=args.task,
         robot=args.robot,
@@ -128,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
                 order = sorted(finished, key=lambda r: r["seed"])
                 save_json(args.json, args.task, theory, order, complete=False, robot=args.robot)
 
-    pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done)
+    pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done, record_dir=args.record)
     bar.close()
     records = sorted(finished, key=lambda r: r["seed"])  # the resumed runs and this eval's
     rows = summary(records)

@@ -53,6 +53,53 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         help="realtime: the sim holds the robot still after S s without a command (default 0.1)",
     )
     parser.add_argument("-q", "--quiet", action="store_true", help="only the outcome")
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="also trace each change of the rules behind unchanged primitives (else counted)",
+    )
+    add_rerun_arguments(parser)
+
+
+def add_rerun_arguments(parser: argparse.ArgumentParser) -> None:
+    """The Rerun recording's flags (``kbs.record``; needs the ``rerun`` extra)."""
+    g = parser.add_argument_group("Rerun recording")
+    g.add_argument(
+        "--rerun",
+        action="store_true",
+        help="stream the run to a native Rerun viewer (spawned; the web viewer without a display)",
+    )
+    g.add_argument(
+        "--rerun-connect",
+        metavar="ADDR",
+        help="stream to a Rerun viewer already open (rerun+http://HOST:PORT/proxy, or PORT)",
+    )
+    g.add_argument(
+        "--rerun-web",
+        action="store_true",
+        help="serve the web viewer on a local port and print its URL (kept up until Ctrl-C)",
+    )
+    g.add_argument(
+        "--record",
+        dest="rrd",
+        type=Path,
+        metavar="FILE.rrd",
+        help="write the recording to a file (open it with kbs view FILE.rrd)",
+    )
+
+
+def rerun_target(args: argparse.Namespace):
+    """The recording's sinks from the parsed flags (None: no recording asked for)."""
+    from kbs.record.sinks import RerunTarget
+
+    target = RerunTarget(
+        spawn=bool(getattr(args, "rerun", False)),
+        connect=getattr(args, "rerun_connect", None),
+        web=bool(getattr(args, "rerun_web", False)),
+        save=getattr(args, "rrd", None),
+    )
+    return target if target else None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -86,7 +133,59 @@ def config_from_args(args: argparse.Namespace, task: str):
         max_wall_s=args.max_wall_s,
         secure=getattr(args, "secure", None),
         command_timeout=getattr(args, "command_timeout", None),
+        rerun=rerun_target(args),
     )
+
+
+def print_events(args: argparse.Namespace):
+    """The trace printer of ``-q`` (None), of the default, or of ``-v`` (rule changes too)."""
+    if args.quiet:
+        return None
+    if getattr(args, "verbose", False):
+        return print_event
+    return lambda ev: None if ev.kind == "rules" else print_event(ev)
+
+
+def check_rerun(cfg, command: str) -> bool:
+    """Whether the recording asked for can be made here; says why not on stderr."""
+    if cfg.rerun is None:
+        return True
+    from kbs.record.sinks import RecordingUnavailable, import_rerun
+
+    try:
+        import_rerun()
+    except RecordingUnavailable as exc:
+        print(f"{command}: {exc}", file=sys.stderr)
+        return False
+    return True
+
+
+def say_rule_changes(result) -> None:
+    """The count of rule changes the trace did not print."""
+    if result.rule_changes:
+        print(
+            f"({result.rule_changes} changes of the rules behind unchanged primitives; "
+            "-v prints them)",
+            flush=True,
+        )
+
+
+def keep_serving(cfg) -> None:
+    """With ``--rerun-web`` (or a spawn that fell back to it), serve until Ctrl-C."""
+    if cfg.rerun is None or not (cfg.rerun.web or cfg.rerun.spawn):
+        return
+    import time
+
+    from kbs.record.sinks import has_display
+
+    if cfg.rerun.spawn and has_display() and not cfg.rerun.web:
+        return
+    print("rerun: the web viewer stays up until Ctrl-C", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
 
 
 def print_event(ev) -> None:
@@ -103,6 +202,8 @@ def run(args: argparse.Namespace) -> int:
     if not cfg.theories_dir.is_dir():
         print(f"kbs up: no theory folder {cfg.theories_dir}", file=sys.stderr)
         return 2
+    if not check_rerun(cfg, "kbs up"):
+        return 2
     if cfg.secure is not None:
         from protocol.secure import SecureError, check_folder
 
@@ -116,8 +217,10 @@ def run(args: argparse.Namespace) -> int:
         f"{'lockstep' if cfg.lockstep else 'realtime'}",
         flush=True,
     )
-    result = Launcher(cfg, None if args.quiet else print_event).run()
+    result = Launcher(cfg, print_events(args)).run()
     rec = summarize(cfg.task, cfg.goal, result)
+    if not args.quiet:
+        say_rule_changes(result)
     print(format_outcome(cfg.task, rec), flush=True)
     if args.json:
         args.json.write_text(
@@ -132,4 +235,5 @@ def run(args: argparse.Namespace) -> int:
                 indent=2,
             )
         )
+    keep_serving(cfg)
     return 0 if rec["success"] else 1

@@ -212,3 +212,47 @@ def test_a_foreign_or_forged_state_neither_ends_the_run_nor_moves_its_clock() ->
     assert follow.end is None and follow.sim_time == 0.04
     said = [e.text for e in events if "not from this run's sim" in e.text]
     assert len(said) == 1 and "999" in said[0]
+
+
+def ruled(facts_seq: int, perform: str, rules: list[str]) -> bytes:
+    d = p.Decision(
+        robot="pr2",
+        seq=facts_seq,
+        t=facts_seq * 0.1,
+        facts_seq=facts_seq,
+        theory="pour",
+        version="v",
+        perform=[perform],
+        query=[],
+        rules={perform: rules},
+    )
+    return d.encode()
+
+
+def test_a_change_of_only_the_rules_is_counted_and_traced_apart_from_primitive_changes() -> None:
+    """The trace's ``decision`` lines are changes of primitives; the same primitives concluded by
+    other rules (18 and 18c alternating) are ``rules`` events, counted, printed only with -v."""
+    events: list[TraceEvent] = []
+    follow = _Follower(RunConfig(task="pour"), events.append)
+    tilt = "increaseTilting(cup)"
+    for seq, (prim, rules) in enumerate(
+        [(tilt, ["18"]), (tilt, ["18c"]), (tilt, ["18"]), ("moveLeft(cup)", ["23c"])], 1
+    ):
+        follow.handle("decision", ruled(seq, prim, rules))
+    kinds = [ev.kind for ev in events if ev.kind in ("decision", "rules")]
+    assert kinds == ["decision", "rules", "rules", "decision"]
+    assert follow.rule_changes == 2
+    assert len(follow.decisions) == 4  # the report's timeline keeps every change
+
+
+def test_the_follower_hands_each_counted_message_to_its_tap_once() -> None:
+    """What the recorder gets: states of the run's sim, facts, each decision once, statuses."""
+    taken: list[tuple[str, int]] = []
+    follow = _Follower(
+        RunConfig(task="pour"), lambda ev: None, tap=lambda k, m: taken.append((k, m.seq))
+    )
+    cycle(follow, 1)
+    follow.handle("decision", decision(1))  # the answer to facts sent twice: not again
+    follow.handle("status", done())
+    follow.handle("state", state(10))  # after the final status: not counted
+    assert taken == [("state", 5), ("facts", 1), ("decision", 1), ("status", 9)]

@@ -1,0 +1,111 @@
+"""Open a recording of a run in the Rerun viewer: an .rrd file, or a --journal file converted.
+
+A journal (JSON lines, `kbs up --journal`) is converted on the way, so runs from before the
+recording existed can be looked at: decisions, facts, proofs and counts, without the 3D world.
+Without a display the web viewer is served on a local port and its URL printed (Ctrl-C ends).
+
+Examples:
+  kbs view out/demo-20261220-221000/run.rrd
+  kbs view run.jsonl --save run.rrd       # convert only
+  kbs view run.rrd --web --web-port 9090
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+#: The first bytes of every .rrd file (Rerun's stream header).
+RRD_MAGIC = b"RRF2"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of `kbs view`."""
+    from kbs.launcher import REPO
+
+    parser.add_argument("file", type=Path, help="a recording (.rrd) or a journal (JSON lines)")
+    parser.add_argument(
+        "--save",
+        type=Path,
+        metavar="OUT.rrd",
+        help="write the journal's recording there, open none",
+    )
+    parser.add_argument("--web", action="store_true", help="serve the web viewer, print its URL")
+    parser.add_argument("--web-port", type=int, default=0, help="its port (default: a free one)")
+    parser.add_argument(
+        "--theories",
+        type=Path,
+        default=REPO / "theories",
+        help="theory folder for a journal's proofs (default: the repo's)",
+    )
+
+
+def is_rrd(path: Path) -> bool:
+    """Whether a file starts as a Rerun recording does."""
+    with path.open("rb") as fh:
+        return fh.read(4) == RRD_MAGIC
+
+
+def run(args: argparse.Namespace) -> int:
+    """Open (or convert) the file; exit 2 when it is missing or neither kind of file."""
+    from kbs.record.sinks import RecordingUnavailable, import_rerun
+
+    path: Path = args.file
+    if not path.is_file():
+        print(f"kbs view: no such file: {path}", file=sys.stderr)
+        return 2
+    try:
+        import_rerun()
+    except RecordingUnavailable as exc:
+        print(f"kbs view: {exc}", file=sys.stderr)
+        return 2
+    if is_rrd(path):
+        if args.save:
+            print(
+                "kbs view: --save converts a journal; this is already a recording", file=sys.stderr
+            )
+            return 2
+        return _open(path, args)
+    from kbs.record.journal import JournalError, convert
+
+    out = args.save or Path(tempfile.mkdtemp(prefix="kbs-view-")) / f"{path.stem}.rrd"
+    try:
+        n = convert(path, out, args.theories if args.theories.is_dir() else None)
+    except (JournalError, UnicodeDecodeError) as exc:
+        print(f"kbs view: neither a recording (.rrd) nor a journal: {exc}", file=sys.stderr)
+        return 2
+    print(f"kbs view: {n} reasoning cycles of {path} recorded in {out}", flush=True)
+    return 0 if args.save else _open(out, args)
+
+
+def viewer_command(path: Path, web: bool, web_port: int, grpc_port: int) -> list[str]:
+    """The Rerun viewer's command line for a file (the viewer that ships in rerun-sdk)."""
+    cmd = [sys.executable, "-m", "rerun"]
+    if web:
+        cmd += ["--serve-web", "--web-viewer-port", str(web_port), "--port", str(grpc_port)]
+    return [*cmd, str(path)]
+
+
+def _open(path: Path, args: argparse.Namespace) -> int:
+    """Start the viewer on ``path`` and wait for it (the web one until Ctrl-C)."""
+    from kbs.record.sinks import has_display, web_url
+    from protocol.session import free_port
+
+    web = args.web
+    if not web and not has_display():
+        print("kbs view: no display for the native viewer: serving the web viewer instead")
+        web = True
+    web_port, grpc_port = args.web_port or free_port(), free_port()
+    proc = subprocess.Popen(viewer_command(path, web, web_port, grpc_port))
+    if web:
+        grpc = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
+        print(f"kbs view: web viewer at {web_url(web_port, grpc)} (Ctrl-C ends)", flush=True)
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        proc.terminate()
+        proc.wait()
+        return 0
