@@ -18,6 +18,29 @@ from .syntax import DEFEATER, KIND_ARROW, STRICT, Literal
 MAX_NODES = 400
 
 
+#: What the tags and the node shapes and edges of a proof graph mean, drawn beside the graph.
+_LEGEND_ROWS = (
+    ('BGCOLOR="#c6dbef"', "box", "a rule: label: body =&gt; head (or file:line)"),
+    ('BGCOLOR="#c7e9c0"', "green diamond", "a literal that is +d (proven defeasibly)"),
+    ('BGCOLOR="#fcbba1"', "red diamond", "a literal that is not +d"),
+    ("", "+D", "definitely provable: by strict rules and facts alone"),
+    ("", "-D", "definitely not provable: strict rules and facts cannot give it"),
+    ("", "+d", "defeasibly provable: a rule for it applies and every attack is beaten"),
+    ("", "-d", "defeasibly refuted: no applicable rule survives"),
+    ("", "edges", "solid: supports, concludes; dashed: attacks, opposes;"),
+    ("", "", "bold: overrules, team; dotted: refutes"),
+)
+DOT_LEGEND = [
+    "  subgraph cluster_legend {",
+    '    label="legend"; fontname="Helvetica"; fontsize=10; style=rounded; color="#999999";',
+    '    legend [shape=plaintext, fontname="Helvetica", fontsize=10, label=<'
+    '<TABLE BORDER="0" CELLBORDER="1" CELLSPACING="0" CELLPADDING="3">'
+    + "".join(f'<TR><TD {bg}>{k}</TD><TD ALIGN="LEFT">{v}</TD></TR>' for bg, k, v in _LEGEND_ROWS)
+    + "</TABLE>>];",
+    "  }",
+]
+
+
 class Explanation:
     """A proof graph for one literal: nodes, labelled edges and an indented text rendering."""
 
@@ -70,6 +93,7 @@ class Explanation:
                 f'  "{e["from"]}" -> "{e["to"]}" [label="{e["relation"]}", '
                 f"style={styles.get(e['relation'], 'solid')}];"
             )
+        out.extend(DOT_LEGEND)
         out.append("}")
         return "\n".join(out) + "\n"
 

@@ -64,3 +64,10 @@ def test_dot_and_unknown_literal():
     assert dot.startswith("digraph proof {") and dot.rstrip().endswith("}")
     assert dot.count("shape=box") >= 2 and dot.count("shape=diamond") >= 2
     assert "not a literal of the grounded theory" in r.explain("nothing(here)").to_text()
+
+
+def test_dot_carries_a_legend_of_the_tags_and_node_shapes():
+    dot = res(TWEETY, ["penguin(tweety)"]).explain("-flies(tweety)").to_dot()
+    assert "subgraph cluster_legend" in dot
+    for tag in ("+D", "-D", "+d", "-d", "box", "green diamond", "red diamond"):
+        assert f">{tag}</TD>" in dot
