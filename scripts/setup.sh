@@ -2,7 +2,9 @@
 # Set up kbs on a fresh machine: uv (from PyPI), the locked Python environment in .venv/ with the
 # project installed (so .venv/bin/kbs is the CLI), and, when run as root on Debian, the system
 # libraries for offscreen rendering (OSMesa) and graph rendering (Graphviz's `dot`).
-# Usage: scripts/setup.sh [--dev]    (--dev adds pytest, hypothesis and ruff)
+# Usage: scripts/setup.sh [--dev] [--no-rerun]
+#   --dev adds pytest, hypothesis and ruff; --no-rerun leaves out the `rerun` extra (rerun-sdk,
+#   about 660 MB with pyarrow: the recordings of `kbs up --rerun`/`--record` and `kbs view`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -25,9 +27,14 @@ elif [ ${#need[@]} -gt 0 ]; then
   echo "setup: optional system packages missing: ${need[*]} (install them for SVG graphs and frames)"
 fi
 
-if [ "${1:-}" = "--dev" ]; then
-  $UV sync --frozen --quiet
-else
-  $UV sync --frozen --quiet --no-dev
-fi
+dev="--no-dev"
+extras=(--extra rerun)
+for arg in "$@"; do
+  case "$arg" in
+    --dev) dev="" ;;
+    --no-rerun) extras=() ;;
+    *) echo "setup: unknown option $arg (usage: scripts/setup.sh [--dev] [--no-rerun])" >&2; exit 2 ;;
+  esac
+done
+$UV sync --frozen --quiet $dev "${extras[@]}"
 echo "setup: ready, the CLI is .venv/bin/kbs"

@@ -84,8 +84,9 @@ def run(args: argparse.Namespace) -> int:
 def viewer_command(path: Path, web: bool, web_port: int, grpc_port: int) -> list[str]:
     """The Rerun viewer's command line for a file (the viewer that ships in rerun-sdk)."""
     cmd = [sys.executable, "-m", "rerun"]
-    if web:
-        cmd += ["--serve-web", "--web-viewer-port", str(web_port), "--port", str(grpc_port)]
+    if web:  # on loopback only: a recording is nobody else's business
+        cmd += ["--serve-web", "--bind", "127.0.0.1"]
+        cmd += ["--web-viewer-port", str(web_port), "--port", str(grpc_port)]
     return [*cmd, str(path)]
 
 
@@ -101,6 +102,10 @@ def _open(path: Path, args: argparse.Namespace) -> int:
     web_port, grpc_port = args.web_port or free_port(), free_port()
     proc = subprocess.Popen(viewer_command(path, web, web_port, grpc_port))
     if web:
+        if not _listening(web_port, proc):
+            print("kbs view: the web viewer did not start", file=sys.stderr)
+            proc.terminate()
+            return 1
         grpc = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
         print(f"kbs view: web viewer at {web_url(web_port, grpc)} (Ctrl-C ends)", flush=True)
     try:
@@ -109,3 +114,17 @@ def _open(path: Path, args: argparse.Namespace) -> int:
         proc.terminate()
         proc.wait()
         return 0
+
+
+def _listening(port: int, proc: subprocess.Popen, timeout: float = 60.0) -> bool:
+    """Wait until the viewer accepts connections on ``port`` (False: it exited or never did)."""
+    import socket
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and proc.poll() is None:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return True
+        time.sleep(0.1)
+    return False

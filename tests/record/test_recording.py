@@ -47,6 +47,13 @@ def runs(tmp_path_factory):
     return plain, recorded
 
 
+def by_seq(journal: Path) -> dict[int, bytes]:
+    """A journal's lines, as written, by the seq of the facts they answer."""
+    import json
+
+    return {json.loads(line)["seq"]: line for line in journal.read_bytes().splitlines()}
+
+
 def rows_by_entity(rrd: Path) -> dict[str, int]:
     from rerun.chunk import RrdReader
 
@@ -64,7 +71,13 @@ def test_recording_does_not_change_a_lockstep_run(runs) -> None:
     (plain, plain_journal, _), (recorded, recorded_journal, rrd) = runs
     assert plain.ended == recorded.ended == "timeout"  # the sim-time budget, as asked
     assert rrd.exists() and rrd.stat().st_size > 0
-    assert plain_journal.read_bytes() == recorded_journal.read_bytes()
+    assert (plain.sim_time, plain.measures) == (recorded.sim_time, recorded.measures)
+    # every cycle both followers saw is the same, byte for byte (facts with their values,
+    # decision, rules, counts); under load a follower can join the bus after the run's very
+    # first decision (seen once in about 10 runs here, with and without a recording alike)
+    a, b = by_seq(plain_journal), by_seq(recorded_journal)
+    assert set(a) ^ set(b) <= {1}, sorted(set(a) ^ set(b))
+    assert all(a[k] == b[k] for k in set(a) & set(b))
 
 
 @pytest.mark.timeout(600)
@@ -117,3 +130,80 @@ def test_the_proof_graph_names_the_rules_behind_the_primitives(runs) -> None:
                     labels += [str(x) for x in batch.column(name).to_pylist()]
     assert rules and last["perform"]
     assert any(f"{r}:" in text for r in rules for text in labels), labels[-3:]
+
+
+def kbs(*args: str, **kw):
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, "-m", "kbs.cli", *args], capture_output=True, text=True, **kw
+    )
+
+
+@pytest.mark.timeout(600)
+def test_kbs_view_converts_a_journal_to_a_recording_of_its_cycles(runs, tmp_path) -> None:
+    """A journal (runs from before the recording existed) becomes decisions, facts, proofs."""
+    _, (_, journal, _) = runs
+    out = tmp_path / "from-journal.rrd"
+    p = kbs("view", str(journal), "--save", str(out), timeout=300)
+    assert p.returncode == 0, p.stderr
+    cycles = len(journal.read_text().splitlines())
+    rows = rows_by_entity(out)
+    for e in ("/reasoner/decision", "/reasoner/facts", "/reasoner/proof"):
+        assert rows[e] == cycles, (e, rows[e])
+    assert rows["/plots/particles/in_destination"] == cycles
+
+
+@pytest.mark.timeout(300)
+def test_kbs_view_refuses_a_missing_or_garbage_file_with_exit_2(tmp_path) -> None:
+    missing = kbs("view", str(tmp_path / "none.rrd"), timeout=60)
+    assert missing.returncode == 2 and "no such file" in missing.stderr
+    garbage = tmp_path / "garbage.rrd"
+    garbage.write_bytes(b"\x00\x01 not a recording\n{]")
+    bad = kbs("view", str(garbage), timeout=60)
+    assert bad.returncode == 2 and "neither a recording" in bad.stderr
+    half = tmp_path / "half.jsonl"
+    half.write_text('{"t": 0.1, "seq": 1}\n')
+    bad = kbs("view", str(half), timeout=60)
+    assert bad.returncode == 2 and "missing" in bad.stderr
+
+
+@pytest.mark.timeout(600)
+def test_the_web_viewer_shows_the_recording_to_headless_chromium(runs, tmp_path) -> None:
+    """``kbs view --web`` serves the recording; Chromium (software WebGL) loads and draws it."""
+    import subprocess
+    import sys
+
+    from PIL import Image, ImageStat
+
+    from kbs.record.browser import chromium_path, screenshot
+    from protocol.session import free_port
+
+    if chromium_path() is None:
+        pytest.skip("no chromium (Debian: apt-get install chromium; .ci/run installs it)")
+    _, (_, _, rrd) = runs
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kbs.cli", "view", str(rrd), "--web", "--web-port", str(port)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        url = ""
+        for line in proc.stdout:
+            if "web viewer at " in line:
+                url = line.split("web viewer at ", 1)[1].split()[0]
+                break
+        assert url.startswith(f"http://127.0.0.1:{port}/?url=rerun"), url
+        shot = tmp_path / "viewer.png"
+        page = screenshot(url, shot, wait_s=30)
+        assert page["title"] == "Rerun Viewer" and page["canvas"] >= 1, page
+        with Image.open(shot) as im:
+            assert im.size[0] >= 1200
+            spread = ImageStat.Stat(im.convert("L")).stddev[0]
+        assert spread > 10  # a drawn viewer, not a blank or single-colour page
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
