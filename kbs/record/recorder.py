@@ -8,6 +8,7 @@ is the same with or without a recording.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,8 @@ from kbs.record import CYCLE, SIM_TIME
 from kbs.record.reasoning import ReasoningLog
 from kbs.record.sinks import SERVING, RerunTarget, has_display, open_stream
 from kbs.record.world import WorldLog, tilt_deg
+
+log = logging.getLogger("kbs.record")
 
 #: States buffered before they are sent (0.2 s of sim time at 50 Hz).
 FLUSH_STATES = 10
@@ -53,13 +56,21 @@ class Recorder:
         self._plots: list[tuple[float, int, dict[str, float]]] = []
         self._t = 0.0
         self.counts = {"state": 0, "decision": 0, "status": 0, "event": 0}
+        #: why the recording stopped early ("" while it goes on)
+        self.failed = ""
 
     # -- messages ------------------------------------------------------------------------------
 
     def take(self, kind: str, msg: Any) -> None:
         """One decoded message of the run (``state``, ``facts``, ``decision``, ``status``,
-        ``event``)."""
-        getattr(self, f"_{kind}")(msg)
+        ``event``). A failure stops the recording (said once), never the run."""
+        if self.failed:
+            return
+        try:
+            getattr(self, f"_{kind}")(msg)
+        except Exception as exc:  # noqa: BLE001 - a recording must not end a run
+            self.failed = f"{type(exc).__name__}: {exc}"
+            log.exception("recording stopped on a %s message", kind)
 
     def _state(self, st: Any) -> None:
         self.counts["state"] += 1
@@ -158,6 +169,8 @@ class Recorder:
     def summary(self) -> str:
         """What was recorded, in one line."""
         c = self.counts
+        if self.failed:
+            return f"recording stopped early ({self.failed}); kept what came before"
         return (
             f"recorded {c['state']} states, {c['decision']} decisions, {c['status']} statuses, "
             f"{c['event']} theory events"
@@ -167,8 +180,9 @@ class Recorder:
         """Send everything still buffered and finish the stream (the file is complete after).
 
         A stream the web viewer is served from stays open (its server would stop with it)."""
-        self._drain(force=True)
-        self.flush()
+        if not self.failed:
+            self._drain(force=True)
+            self.flush()
         self.rec.flush()
         if self.serving:
             SERVING.append(self.rec)

@@ -79,7 +79,13 @@ def open_stream(target: RerunTarget, name: str, say=print) -> Any:
     if target.spawn:
         if has_display():
             port = free_port()
-            rr.spawn(port=port, connect=False, hide_welcome_screen=True)
+            beside = Path(sys.executable).with_name("rerun")  # the venv's, if not on PATH
+            rr.spawn(
+                port=port,
+                connect=False,
+                hide_welcome_screen=True,
+                executable_path=str(beside) if beside.exists() else None,
+            )
             sinks.append(rr.GrpcSink(grpc_url(str(port))))
         else:
             say("rerun: no display for the native viewer: serving the web viewer instead")
