@@ -81,17 +81,21 @@ def run(args: argparse.Namespace) -> int:
     return 0 if args.save else _open(out, args)
 
 
-def viewer_command(path: Path, web: bool, web_port: int, grpc_port: int) -> list[str]:
-    """The Rerun viewer's command line for a file (the viewer that ships in rerun-sdk)."""
+def viewer_command(
+    path: Path, web: bool, web_port: int, grpc_port: int, layout: Path | None = None
+) -> list[str]:
+    """The Rerun viewer's command line for a file (the viewer that ships in rerun-sdk), with
+    a blueprint file (``.rbl``) for its layout."""
     cmd = [sys.executable, "-m", "rerun"]
     if web:  # on loopback only: a recording is nobody else's business
         cmd += ["--serve-web", "--bind", "127.0.0.1"]
         cmd += ["--web-viewer-port", str(web_port), "--port", str(grpc_port)]
-    return [*cmd, str(path)]
+    return [*cmd, str(path), *([str(layout)] if layout is not None else [])]
 
 
 def _open(path: Path, args: argparse.Namespace) -> int:
     """Start the viewer on ``path`` and wait for it (the web one until Ctrl-C)."""
+    from kbs.record.layout import blueprint
     from kbs.record.sinks import has_display, web_url
     from protocol.session import free_port
 
@@ -100,7 +104,9 @@ def _open(path: Path, args: argparse.Namespace) -> int:
         print("kbs view: no display for the native viewer: serving the web viewer instead")
         web = True
     web_port, grpc_port = args.web_port or free_port(), free_port()
-    proc = subprocess.Popen(viewer_command(path, web, web_port, grpc_port))
+    layout = Path(tempfile.mkdtemp(prefix="kbs-view-")) / "kbs.rbl"
+    blueprint().save("kbs", layout)  # the kbs layout, also for recordings made before it
+    proc = subprocess.Popen(viewer_command(path, web, web_port, grpc_port, layout))
     if web:
         if not _listening(web_port, proc):
             print("kbs view: the web viewer did not start", file=sys.stderr)

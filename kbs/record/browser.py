@@ -17,6 +17,8 @@ import time
 import urllib.request
 from pathlib import Path
 
+#: Seconds one DevTools call may take: a screenshot of a busy software-rendered page is slow.
+CALL_TIMEOUT_S = 240.0
 #: The Debian program name first, then the usual others.
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome")
 
@@ -111,7 +113,7 @@ class _Cdp:
         self.next_id += 1
         self.ws.send(json.dumps({"id": self.next_id, "method": method, "params": params}))
         while True:
-            msg = json.loads(self.ws.recv(timeout=60))
+            msg = json.loads(self.ws.recv(timeout=CALL_TIMEOUT_S))
             if msg.get("id") == self.next_id:
                 if "error" in msg:
                     raise RuntimeError(f"{method}: {msg['error']}")

@@ -23,6 +23,7 @@ REQUIRED = {
     "up": ["pour"],
     "demo": [],
     "eval": ["pour"],
+    "view": [],
 }
 SERVICES = ("sim", "controller", "reasoner")
 CLIENTS = ("query", "theories", "swap")
@@ -175,3 +176,30 @@ def test_up_passes_the_command_timeout_to_a_realtime_sim_only() -> None:
     assert sim[sim.index("--command-timeout") + 1] == "0.2"
     lockstep = config_from_args(parse("up", "--command-timeout", "0.2"), "pour")
     assert "--command-timeout" not in child_commands(lockstep, "tcp/127.0.0.1:1")["sim"]
+
+
+@pytest.mark.parametrize("command", ["up", "demo"])
+def test_the_rerun_flags_make_the_recordings_sinks(command: str) -> None:
+    from pathlib import Path
+
+    from kbs.commands.up import config_from_args
+
+    assert config_from_args(parse(command), "pour").rerun is None
+    args = parse(command, "--record", "r.rrd", "--rerun-web", "--rerun-connect", "9876")
+    target = config_from_args(args, "pour").rerun
+    assert (target.save, target.web, target.connect, target.spawn) == (
+        Path("r.rrd"),
+        True,
+        "9876",
+        False,
+    )
+    assert config_from_args(parse(command, "--rerun"), "pour").rerun.spawn is True
+    assert config_from_args(parse(command, "-v"), "pour") is not None
+
+
+def test_eval_records_into_a_folder_and_view_takes_a_file() -> None:
+    assert parse("eval", "--record", "recs").record.name == "recs"
+    assert parse("view", "run.rrd").file.name == "run.rrd"
+    assert parse("sim", "--record-size", "1280x720").record_size == (1280, 720)
+    with pytest.raises(SystemExit):
+        parse("sim", "--record-size", "big")
