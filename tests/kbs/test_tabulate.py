@@ -126,7 +126,7 @@ def test_eval_resume_runs_only_what_the_interrupted_eval_left(
 
     asked: list[int] = []
 
-    def fake_run_episodes(episodes, base, jobs=1, on_done=None):  # noqa: ANN001, ANN202
+    def fake_run_episodes(episodes, base, jobs=1, on_done=None, record_dir=None):  # noqa: ANN001, ANN202
         out = []
         for ep in episodes:
             asked.append(ep.seed)
