@@ -51,14 +51,26 @@ def plan(
     return out
 
 
-def episode_config(ep: Episode, base: RunConfig) -> RunConfig:
+def recording_name(ep: Episode) -> str:
+    """The file name of an episode's recording: (suite variation,) task, goal, friction, seed."""
+    goal = "default" if ep.goal is None else f"{ep.goal:g}"
+    friction = "default" if ep.friction is None else f"{ep.friction:g}"
+    row = "" if ep.variation is None else f"{ep.variation}-"  # a suite's rows share their seeds
+    return f"{row}{ep.task}-goal{goal}-friction{friction}-seed{ep.seed}.rrd"
+
+
+def episode_config(ep: Episode, base: RunConfig, record_dir: Path | None = None) -> RunConfig:
     """The run configuration of one episode: ``base`` with its task, goal, friction and seed
-    (and a suite variation's robot and scene)."""
+    (and a suite variation's robot and scene; a recording in ``record_dir``)."""
     cfg = dataclasses.replace(
         base, task=ep.task, goal=ep.goal, friction=ep.friction, seed=ep.seed, lockstep=True
     )
     if ep.variation is not None:
         cfg = dataclasses.replace(cfg, robot=ep.robot or base.robot, scene=ep.scene)
+    if record_dir is not None:
+        from kbs.record.sinks import RerunTarget
+
+        cfg = dataclasses.replace(cfg, rerun=RerunTarget(save=record_dir / recording_name(ep)))
     return cfg
 
 
@@ -78,12 +90,15 @@ def run_episodes(
     jobs: int = 1,
     on_done: Callable[[dict[str, Any]], None] | None = None,
     cluster: str | None = None,
+    record_dir: Path | None = None,
 ) -> list[tuple[dict[str, Any], RunResult]]:
     """Run the episodes, ``jobs`` at a time; records in plan order with their raw results.
 
     ``cluster``: a Ray address (or ``local``) to run them as tasks there (``kbs.cluster``).
+    ``record_dir``: a Rerun recording of each episode there (``recording_name``; on a cluster,
+    on the node that ran it).
     """
-    configs = [episode_config(ep, base) for ep in episodes]
+    configs = [episode_config(ep, base, record_dir) for ep in episodes]
     if cluster is not None:
         from kbs.cluster import run_on_cluster
 

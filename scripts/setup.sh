@@ -2,7 +2,10 @@
 # Set up kbs on a fresh machine: uv (from PyPI), the locked Python environment in .venv/ with the
 # project installed (so .venv/bin/kbs is the CLI), and, when run as root on Debian, the system
 # libraries for offscreen rendering (OSMesa) and graph rendering (Graphviz's `dot`).
-# Usage: scripts/setup.sh [--dev]    (--dev adds pytest, hypothesis, ruff and Ray)
+# Usage: scripts/setup.sh [--dev] [--no-rerun]
+#   --dev adds pytest, hypothesis, ruff and the `cluster` extra (Ray, ~200 MB: the tests start a Ray
+#   head for `kbs eval --cluster`); --no-rerun leaves out the `rerun` extra (rerun-sdk, about 660 MB
+#   with pyarrow: the recordings of `kbs up --rerun`/`--record` and `kbs view`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -25,10 +28,15 @@ elif [ ${#need[@]} -gt 0 ]; then
   echo "setup: optional system packages missing: ${need[*]} (install them for SVG graphs and frames)"
 fi
 
-if [ "${1:-}" = "--dev" ]; then
-  # the tests also start a Ray head (kbs eval --cluster): the cluster extra comes with --dev
-  $UV sync --frozen --quiet --extra cluster
-else
-  $UV sync --frozen --quiet --no-dev
-fi
+dev="--no-dev"
+rerun=(--extra rerun)
+cluster=()
+for arg in "$@"; do
+  case "$arg" in
+    --dev) dev=""; cluster=(--extra cluster) ;;
+    --no-rerun) rerun=() ;;
+    *) echo "setup: unknown option $arg (usage: scripts/setup.sh [--dev] [--no-rerun])" >&2; exit 2 ;;
+  esac
+done
+$UV sync --frozen --quiet $dev "${rerun[@]}" "${cluster[@]}"
 echo "setup: ready, the CLI is .venv/bin/kbs"

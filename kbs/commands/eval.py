@@ -71,6 +71,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "or 'local' for a throwaway one-node cluster of --jobs CPUs); needs the cluster extra",
     )
     parser.add_argument(
+        "--record",
+        type=Path,
+        metavar="DIR",
+        help="write a Rerun recording of each run there (kbs view FILE opens one)",
+    )
+    parser.add_argument(
         "--resume",
         action="store_true",
         help="keep the runs already in --json FILE (an interrupted eval) and run only the rest",
@@ -174,6 +180,14 @@ def run(args: argparse.Namespace) -> int:
         have = {run_key(r) for r in finished}
         episodes = [ep for ep in episodes if key(ep) not in have]
         print(f"resuming: {len(finished)} runs kept, {len(episodes)} to run", file=sys.stderr)
+    if args.record is not None:
+        from kbs.record.sinks import RecordingUnavailable, import_rerun
+
+        try:
+            import_rerun()
+        except RecordingUnavailable as exc:
+            print(f"kbs eval: --record: {exc}", file=sys.stderr)
+            return 2
     base = RunConfig(
         task=args.task,
         robot=args.robot,
@@ -213,7 +227,10 @@ def run(args: argparse.Namespace) -> int:
     from kbs.cluster import ClusterError
 
     try:
-        pairs = run_episodes(episodes, base, jobs=args.jobs, on_done=done, cluster=args.cluster)
+        pairs = run_episodes(
+            episodes, base, jobs=args.jobs, on_done=done, cluster=args.cluster,
+            record_dir=args.record,
+        )  # fmt: skip
     except ClusterError as exc:
         bar.close()
         print(f"kbs eval: {exc}", file=sys.stderr)

@@ -738,3 +738,15 @@ def test_lockstep_gives_up_on_a_reasoner_that_never_comes(pr2, hold_q):
     loop.on_state(rig.state(0), 0.0)
     assert loop.waiting(0.0) and loop.waiting(4.99) and not loop.waiting(5.0)
     assert stopped(loop.command(5.0), "reasoner liveliness token gone")
+
+
+def test_statuses_carry_the_tick_time_and_the_task_frames_for_viewers(rig):
+    """``Status.timing["tick_ms"]`` (the latest tick) and ``Status.frames`` (pose, twist)."""
+    rig.answer(0)
+    rig.loop.on_decision(rig.decision(1, ["moveUp(cup)"], []), 0.0)
+    steps = [rig.answer(k) for k in range(1, 11)]
+    status = [cmd.status for _, cmd in steps if cmd.status is not None][-1]
+    assert status.timing["tick_ms"] > 0
+    (frame,) = status.frames.values()
+    assert len(frame["pos"]) == 3 and len(frame["quat"]) == 4 and len(frame["twist"]) == 6
+    assert frame["twist"][2] > 0  # moveUp: up in the world
