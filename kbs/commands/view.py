@@ -13,6 +13,9 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -96,7 +99,7 @@ def viewer_command(
 def _open(path: Path, args: argparse.Namespace) -> int:
     """Start the viewer on ``path`` and wait for it (the web one until Ctrl-C)."""
     from kbs.record.layout import blueprint
-    from kbs.record.sinks import has_display, web_url
+    from kbs.record.sinks import has_display
     from protocol.session import free_port
 
     web = args.web
@@ -106,19 +109,33 @@ def _open(path: Path, args: argparse.Namespace) -> int:
     web_port, grpc_port = args.web_port or free_port(), free_port()
     layout = Path(tempfile.mkdtemp(prefix="kbs-view-")) / "kbs.rbl"
     blueprint().save("kbs", layout)  # the kbs layout, also for recordings made before it
-    proc = subprocess.Popen(viewer_command(path, web, web_port, grpc_port, layout))
+    # its own process group: the viewer binary is a child of `python -m rerun`, and both go
+    # when this command ends (Ctrl-C or SIGTERM), never left behind serving
+    proc = subprocess.Popen(
+        viewer_command(path, web, web_port, grpc_port, layout), start_new_session=True
+    )
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    try:
+        return _serve(proc, web, web_port, grpc_port)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait()
+
+
+def _serve(proc: subprocess.Popen, web: bool, web_port: int, grpc_port: int) -> int:
+    """Say where the web viewer is, then wait for the viewer (Ctrl-C ends)."""
+    from kbs.record.sinks import web_url
+
     if web:
         if not _listening(web_port, proc):
             print("kbs view: the web viewer did not start", file=sys.stderr)
-            proc.terminate()
             return 1
         grpc = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
         print(f"kbs view: web viewer at {web_url(web_port, grpc)} (Ctrl-C ends)", flush=True)
     try:
         return proc.wait()
     except KeyboardInterrupt:
-        proc.terminate()
-        proc.wait()
         return 0
 
 
