@@ -103,6 +103,20 @@ def _positive_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value > 0
 
 
+def _row_problems(
+    where: str, robot: object, goals: object, runs: object, seed: object
+) -> list[str]:
+    """What is wrong with a row's robot, goals, runs and seed (the suite's own or a variation's)."""
+    out = []
+    if robot not in ROBOTS:
+        out.append(f"{where}: robot {robot!r}: one of {', '.join(ROBOTS)}")
+    if goals is None:
+        out.append(f"{where}: goals: a list of positive goal counts")
+    if not _positive_int(runs) or not isinstance(seed, int):
+        out.append(f"{where}: runs must be a positive integer, seed an integer")
+    return out
+
+
 def load_suite(path: Path | str, task: str, runs: int | None = None) -> Suite:
     """The checked suite of ``task`` in ``path``; ``runs`` (``--runs``) replaces every
     variation's. Raises :class:`SuiteError` listing every problem."""
@@ -127,12 +141,7 @@ def load_suite(path: Path | str, task: str, runs: int | None = None) -> Suite:
     goals = _goals(doc.get("goals", [DEFAULT_GOALS.get(task, 40.0)]))
     base_runs = doc.get("runs", 10)
     seed = doc.get("seed", 1)
-    if robot not in ROBOTS:
-        problems.append(f"{path}: robot {robot!r}: one of {', '.join(ROBOTS)}")
-    if goals is None:
-        problems.append(f"{path}: goals: a list of positive goal counts")
-    if not _positive_int(base_runs) or not isinstance(seed, int):
-        problems.append(f"{path}: runs must be a positive integer and seed an integer")
+    problems += _row_problems(f"{path}", robot, goals, base_runs, seed)
     raw = doc.get("variation", [])
     if not isinstance(raw, list) or not all(isinstance(v, dict) for v in raw) or not raw:
         problems.append(f"{path}: [[variation]] tables expected, at least one")
@@ -175,12 +184,7 @@ def load_suite(path: Path | str, task: str, runs: int | None = None) -> Suite:
         vgoals = _goals(v["goals"]) if "goals" in v else goals
         vruns = v.get("runs", base_runs)
         vseed = v.get("seed", seed)
-        if vrobot not in ROBOTS:
-            problems.append(f"{where}: {label}: robot {vrobot!r}: one of {', '.join(ROBOTS)}")
-        if vgoals is None:
-            problems.append(f"{where}: {label}: goals: a list of positive goal counts")
-        if not _positive_int(vruns) or not isinstance(vseed, int):
-            problems.append(f"{where}: {label}: runs must be a positive integer, seed an integer")
+        problems += _row_problems(f"{where}: {label}", vrobot, vgoals, vruns, vseed)
         if vrobot == "tiago" and task in ("drain", "scrape"):
             problems.append(f"{where}: {label}: {task} needs two arms; tiago has one")
         out.append(

@@ -55,6 +55,10 @@ class FactStore:
                     self._take(e)
         self._given = given
 
+    def given(self) -> list[Hashable]:
+        """The facts of the last update, as given (the set is replaced whole, never changed)."""
+        return list(self._given)
+
     def distinct(self) -> int:
         """How many distinct canonical facts the store holds."""
         return len(self._texts)

@@ -328,7 +328,6 @@ class Grounder:
             for pid, args in facts:
                 if pid is not None:
                     add(pid, args)
-            taken.update(facts)
         else:
             assert store is not None
             lookup = store.lookup

@@ -312,7 +312,7 @@ class Theory:
         if old._store is None or self.grounder is None:
             return
         with old._demand_lock:
-            given = list(old._store._given)
+            given = old._store.given()
         with gc_paused():
             store = FactStore(self._fact)
             store.update(given)
