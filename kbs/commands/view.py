@@ -8,6 +8,8 @@ Examples:
   kbs view out/demo-20261220-221000/run.rrd
   kbs view run.jsonl --save run.rrd       # convert only
   kbs view run.rrd --web --web-port 9090
+  kbs view run.rrd --window 50:56         # only sim time 50-56 s (a viewer without a GPU)
+  kbs view run.rrd --window 50:56 --save stage.rrd
 """
 
 from __future__ import annotations
@@ -34,7 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--save",
         type=Path,
         metavar="OUT.rrd",
-        help="write the journal's recording there, open none",
+        help="write the journal's recording (or the --window cut) there, open none",
+    )
+    parser.add_argument(
+        "--window",
+        metavar="START:END",
+        help="only the rows of sim time START-END s, with the static data (kbs/record/cut.py)",
     )
     parser.add_argument("--web", action="store_true", help="serve the web viewer, print its URL")
     parser.add_argument("--web-port", type=int, default=0, help="its port (default: a free one)")
@@ -65,23 +72,51 @@ def run(args: argparse.Namespace) -> int:
     except RecordingUnavailable as exc:
         print(f"kbs view: {exc}", file=sys.stderr)
         return 2
+    window = None
+    if args.window is not None:
+        from kbs.record.cut import CutError, parse_window
+
+        try:
+            window = parse_window(args.window)
+        except CutError as exc:
+            print(f"kbs view: {exc}", file=sys.stderr)
+            return 2
     if is_rrd(path):
-        if args.save:
+        if args.save and window is None:
             print(
-                "kbs view: --save converts a journal; this is already a recording", file=sys.stderr
+                "kbs view: --save converts a journal or writes a --window cut; this is already "
+                "a recording",
+                file=sys.stderr,
             )
             return 2
-        return _open(path, args)
-    from kbs.record.journal import JournalError, convert
+        rrd = path
+    else:
+        from kbs.record.journal import JournalError, convert
 
-    out = args.save or Path(tempfile.mkdtemp(prefix="kbs-view-")) / f"{path.stem}.rrd"
-    try:
-        n = convert(path, out, args.theories if args.theories.is_dir() else None)
-    except (JournalError, UnicodeDecodeError) as exc:
-        print(f"kbs view: neither a recording (.rrd) nor a journal: {exc}", file=sys.stderr)
-        return 2
-    print(f"kbs view: {n} reasoning cycles of {path} recorded in {out}", flush=True)
-    return 0 if args.save else _open(out, args)
+        rrd = (args.save if window is None else None) or _temp(path)
+        try:
+            n = convert(path, rrd, args.theories if args.theories.is_dir() else None)
+        except (JournalError, UnicodeDecodeError) as exc:
+            print(f"kbs view: neither a recording (.rrd) nor a journal: {exc}", file=sys.stderr)
+            return 2
+        print(f"kbs view: {n} reasoning cycles of {path} recorded in {rrd}", flush=True)
+    if window is not None:
+        from kbs.record.cut import cut
+
+        out = args.save or _temp(path, "-cut")
+        counts = cut(rrd, out, *window)
+        print(
+            f"kbs view: sim time {args.window} s of {path}: {counts['kept']} rows kept, "
+            f"{counts['dropped']} left out, in {out}",
+            flush=True,
+        )
+        rrd = out
+    return 0 if args.save else _open(rrd, args)
+
+
+def _temp(path: Path, suffix: str = "") -> Path:
+    """A fresh temporary .rrd named after ``path``."""
+    return Path(tempfile.mkdtemp(prefix="kbs-view-")) / f"{path.stem}{suffix}.rrd"
 
 
 def viewer_command(

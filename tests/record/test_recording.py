@@ -155,6 +155,30 @@ def test_kbs_view_converts_a_journal_to_a_recording_of_its_cycles(runs, tmp_path
     assert rows["/plots/particles/in_destination"] == cycles
 
 
+@pytest.mark.timeout(600)
+def test_kbs_view_window_keeps_the_static_world_and_only_the_rows_of_that_sim_time(
+    runs, tmp_path
+) -> None:
+    """``--window 1:2 --save`` writes the rows of sim time 1-2 s, the same rows as the whole."""
+    from rerun.chunk import RrdReader
+
+    _, (_, _, rrd) = runs
+    out = tmp_path / "stage.rrd"
+    p = kbs("view", str(rrd), "--window", "1:2", "--save", str(out), timeout=300)
+    assert p.returncode == 0, p.stderr
+    whole, part = rows_by_entity(rrd), rows_by_entity(out)
+    assert set(part) == set(whole)  # every entity, static ones included
+    times = []
+    for chunk in RrdReader(out).stream():
+        if not chunk.is_static:
+            times += [t.value / 1e9 for t in chunk.to_record_batch().column("sim_time")]
+    assert times and min(times) >= 1.0 and max(times) <= 2.0
+    # a state every 20 ms, so 1-2 s holds about 50 of the 150 states
+    assert 45 <= part["/world/particles"] <= 51 < whole["/world/particles"]
+    bad = kbs("view", str(rrd), "--window", "5", timeout=60)
+    assert bad.returncode == 2 and "START:END" in bad.stderr
+
+
 @pytest.mark.timeout(300)
 def test_kbs_view_refuses_a_missing_or_garbage_file_with_exit_2(tmp_path) -> None:
     missing = kbs("view", str(tmp_path / "none.rrd"), timeout=60)

@@ -49,3 +49,14 @@ def test_a_failing_recording_stops_itself_not_the_run(tmp_path) -> None:
     assert recorder.failed and "stopped early" in recorder.summary()
     recorder.take("state", object())  # and takes nothing more, quietly
     recorder.close()
+
+
+def test_a_window_of_sim_time_is_start_colon_end_in_seconds() -> None:
+    from kbs.record.cut import CutError, parse_window
+
+    assert parse_window("50:56") == (50.0, 56.0)
+    assert parse_window(":2.5") == (0.0, 2.5)
+    assert parse_window("10:") == (10.0, float("inf"))
+    for bad in ("50", "a:b", "5:5", "6:5", "-1:2", "nan:3"):
+        with pytest.raises(CutError):
+            parse_window(bad)
