@@ -4,9 +4,10 @@ Chromium (software WebGL), as `tests/record/` draws its own.
 A software-rendered viewer ingests a few seconds of a run a minute, so the stage is cut out first
 (`kbs view --window`). Made with:
 
-    .venv/bin/kbs up pour --theory pour_precise --goal 40 --seed 1 --lockstep --max-sim-s 56 \\
-        --record /tmp/pour56.rrd
-    .venv/bin/python scripts/readme_screenshot.py /tmp/pour56.rrd 50:56 docs/img/rerun.png
+    .venv/bin/kbs up pour --theory pour_precise --goal 40 --seed 1 --lockstep --max-sim-s 90 \\
+        --record /tmp/pour90.rrd
+    .venv/bin/python scripts/readme_screenshot.py /tmp/pour90.rrd 79:80.5 docs/img/rerun.png \\
+        --wait-s 330
 """
 
 from __future__ import annotations

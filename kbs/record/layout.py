@@ -6,6 +6,12 @@ from typing import Any
 
 from kbs.record import SIM_TIME
 
+#: Where the 3D view looks from, and at: every scene puts its destination at the world origin
+#: on a table about 0.6 m high (sim/scenes), the robot behind it facing +x; from here, in front
+#: of the robot and to its right, a metre away, single particles and spills are visible.
+EYE_POSITION = (0.75, -0.6, 1.1)
+EYE_TARGET = (-0.1, 0.0, 0.72)
+
 
 def blueprint() -> Any:
     """A Rerun blueprint: the 3D world on the left; plots, decisions, facts and proof right."""
@@ -27,7 +33,13 @@ def blueprint() -> Any:
     )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="world", name="world"),
+            rrb.Spatial3DView(
+                origin="world",
+                name="world",
+                eye_controls=rrb.EyeControls3D(
+                    position=EYE_POSITION, look_target=EYE_TARGET, eye_up=(0.0, 0.0, 1.0)
+                ),
+            ),
             rrb.Vertical(plots, reasoning, row_shares=[1, 1]),
             column_shares=[3, 2],
         ),

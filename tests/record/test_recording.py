@@ -194,6 +194,56 @@ def test_kbs_view_refuses_a_missing_or_garbage_file_with_exit_2(tmp_path) -> Non
 
 
 @pytest.mark.timeout(600)
+def test_rerun_connect_streams_the_run_to_a_viewer_already_listening(tmp_path) -> None:
+    """``--rerun-connect PORT``: a Rerun server started first (``rerun --save``, which writes what
+    it receives, in place of a window) gets the run's world, plots and decisions."""
+    import signal
+    import subprocess
+    import sys
+
+    from protocol.session import free_port
+
+    port, saved = free_port(), tmp_path / "received.rrd"
+    server = subprocess.Popen(
+        [sys.executable, "-m", "rerun", "--bind", "127.0.0.1", "--port", str(port)]
+        + ["--save", str(saved)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        import socket
+        import time
+
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            with socket.socket() as sock:
+                if sock.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.2)
+        cfg = RunConfig(
+            task="pour",
+            goal=5,
+            seed=3,
+            max_sim_s=1.0,
+            max_wall_s=300,
+            log_dir=tmp_path,
+            rerun=RerunTarget(connect=str(port)),
+        )
+        Launcher(cfg).run()
+    finally:
+        server.send_signal(signal.SIGINT)  # Ctrl-C: the server finishes its file
+        try:
+            server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait()
+    rows = rows_by_entity(saved)
+    # 1 s of sim time: 50 states and 10 reasoning cycles
+    assert rows["/world/particles"] >= 45 and rows["/plots/particles/in_destination"] >= 45
+    assert rows["/reasoner/decision"] >= 8
+
+
+@pytest.mark.timeout(600)
 def test_the_web_viewer_shows_the_recording_to_headless_chromium(runs, tmp_path) -> None:
     """``kbs view --web`` serves the recording; Chromium (software WebGL) loads and draws it."""
     import subprocess
