@@ -13,6 +13,8 @@ COPY controller controller
 COPY sim sim
 COPY robots robots
 COPY theories theories
+# the compiled core is built only where cargo is (not in this image: the Python engine runs)
+COPY native native
 RUN uv sync --frozen --no-dev
 ENV PATH="/kbs/.venv/bin:${PATH}" MUJOCO_GL=osmesa PYTHONUNBUFFERED=1
 ENTRYPOINT ["kbs"]

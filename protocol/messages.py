@@ -246,7 +246,8 @@ class InferRequest(Message):
     """Remote inference: ``facts`` (literals), pattern ``ask``s, semantics ``options``.
 
     ``options`` keys: ``ambiguity`` (blocking|propagating), ``team_defeat`` and
-    ``well_founded`` (bool). ``explain`` adds the proof of each primitive to the reply.
+    ``well_founded`` (bool), ``engine`` (auto|python|native). ``explain`` adds the proof of each
+    primitive to the reply.
     ``goals`` (predicate name prefixes, e.g. ``["P_", "Q_"]``): reason only about what the
     literals of those predicates depend on (the result then leaves the others out).
     """

@@ -145,7 +145,7 @@ def _vm_hwm_kb() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
-def _child(path: str, ambiguity: str, out_path: str | None) -> dict:
+def _child(path: str, ambiguity: str, out_path: str | None, engine: str = "auto") -> dict:
     from reasoner import Options, load_theory
 
     rss0 = _vm_hwm_kb()
@@ -153,7 +153,7 @@ def _child(path: str, ambiguity: str, out_path: str | None) -> dict:
     t0 = time.perf_counter()
     theory = load_theory([path])
     t1 = time.perf_counter()
-    res = theory.reason([], options=Options(ambiguity=ambiguity))
+    res = theory.reason([], options=Options(ambiguity=ambiguity, engine=engine))
     t2 = time.perf_counter()
     out = res.to_json()
     with open(out_path or os.devnull, "w", encoding="utf-8") as fh:
@@ -174,14 +174,18 @@ def _child(path: str, ambiguity: str, out_path: str | None) -> dict:
         "peak_rss_kb": _vm_hwm_kb(),
         "plus_d": len(out["+d"]),
         "minus_d": len(out["-d"]),
+        "engine": res.stats()["engine"],
     }
 
 
-def run_family(family: str, size: int, workdir: Path, ambiguity: str = "blocking") -> dict:
+def run_family(
+    family: str, size: int, workdir: Path, ambiguity: str = "blocking", engine: str = "auto"
+) -> dict:
     """Generate, then reason end to end in a fresh interpreter; figures per rule."""
     path = workdir / f"{family}_{size}.dfl"
     path.write_text("\n".join(family_lines(family, size)) + "\n", encoding="utf-8")
     cmd = [sys.executable, "-m", "reasoner.bench", "--child", str(path), "--ambiguity", ambiguity]
+    cmd += ["--engine", engine]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - t0
@@ -376,16 +380,20 @@ def clutter_facts(scene: dict, rng: random.Random, flip: float = 0.01) -> list[s
 
 
 def run_clutter(
-    sizes: tuple[int, ...] = (2, 10, 20, 40, 100), cycles: int = 200, seed: int = 7
+    sizes: tuple[int, ...] = (2, 10, 20, 40, 100),
+    cycles: int = 200,
+    seed: int = 7,
+    engine: str = "auto",
 ) -> list[dict]:
     """CPU per cycle of ``theories/pour.dfl`` on cluttered scenes, whole and goal-directed.
 
     The goal-directed cycle is the control loop's (``goals=("P_", "Q_")``); the whole one, what
     every cycle cost before it (run on a tenth of the cycles from 40 objects, it is slow).
     """
-    from reasoner import load_theory
+    from reasoner import Options, load_theory
 
     theory = load_theory([Path(__file__).resolve().parents[1] / "theories" / "pour.dfl"])
+    opts = Options(engine=engine)
     out = []
     for n in sizes:
         rng = random.Random(seed + n)
@@ -394,12 +402,13 @@ def run_clutter(
         row: dict = {"objects": n, "facts_per_cycle": round(sum(map(len, sets)) / len(sets), 1)}
         for mode, goals in (("whole", None), ("goals", ("P_", "Q_"))):
             todo = sets if mode == "goals" or n < 40 else sets[: max(10, cycles // 10)]
-            theory.reason(todo[0], goals=goals)  # plans and caches, as a running loop has them
+            # plans and caches, as a running loop has them
+            theory.reason(todo[0], opts, goals=goals)
             cpu = []
             rules = 0
             for facts in todo:
                 c0 = time.thread_time()
-                res = theory.reason(facts, goals=goals)
+                res = theory.reason(facts, opts, goals=goals)
                 cpu.append(time.thread_time() - c0)
                 rules = max(rules, len(res.concl.heads))
             cpu.sort()
@@ -413,10 +422,11 @@ def run_clutter(
     return out
 
 
-def run_control_cycle(cycles: int = 10000, seed: int = 7) -> dict:
+def run_control_cycle(cycles: int = 10000, seed: int = 7, engine: str = "auto") -> dict:
     """p50/p99 of Theory.reason (ground + infer) over changing facts, default Options."""
-    from reasoner import parse_theory_text
+    from reasoner import Options, parse_theory_text
 
+    opts = Options(engine=engine)
     theory = parse_theory_text(pouring_theory(), "pour_bench.dfl")
     rng = random.Random(seed)
     fact_sets = [pouring_facts(rng) for _ in range(cycles)]
@@ -426,7 +436,7 @@ def run_control_cycle(cycles: int = 10000, seed: int = 7) -> dict:
     for facts in fact_sets:
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        res = theory.reason(facts)
+        res = theory.reason(facts, opts)
         times.append(time.perf_counter() - t0)
         cpu.append(time.thread_time() - c0)
         ground_rules = max(ground_rules, len(res.concl.heads))
@@ -468,12 +478,18 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
         help="only the cluttered-scene cycle of theories/pour.dfl, at N objects "
         "(default 2 10 20 40 100)",
     )
+    parser.add_argument(
+        "--engine",
+        choices=("auto", "python", "native"),
+        default="auto",
+        help="inference engine (default auto: the compiled core where it is built)",
+    )
 
 
 def run_bench(args: argparse.Namespace) -> dict:
     """Run the families and the control cycle; print a table; return every figure."""
     if args.clutter is not None:
-        rows = run_clutter(tuple(args.clutter) or (2, 10, 20, 40, 100))
+        rows = run_clutter(tuple(args.clutter) or (2, 10, 20, 40, 100), engine=args.engine)
         print(f"{'objects':>7} {'facts':>7} {'whole p50':>10} {'p99':>8} {'rules':>6}  "
               f"{'goals p50':>10} {'p99':>8} {'rules':>6}  (CPU ms a cycle)")  # fmt: skip
         for r in rows:
@@ -492,7 +508,7 @@ def run_bench(args: argparse.Namespace) -> dict:
     with tempfile.TemporaryDirectory(prefix="kbs-bench-") as tmp:
         for fam in args.families:
             for size in args.sizes:
-                f = run_family(fam, size, Path(tmp))
+                f = run_family(fam, size, Path(tmp), engine=args.engine)
                 out["families"].append(f)
                 print(
                     f"{fam:<8} {size:>8} {f['lines']:>9} {f['total_s']:>8.2f} "
@@ -502,7 +518,7 @@ def run_bench(args: argparse.Namespace) -> dict:
                     flush=True,
                 )
     if not args.no_cycle:
-        c = run_control_cycle(args.cycles)
+        c = run_control_cycle(args.cycles, engine=args.engine)
         out["control_cycle"] = c
         print(
             f"control cycle: {c['templates']} templates, {c['facts_per_cycle']} facts/cycle, "
@@ -527,7 +543,7 @@ def main(argv: list[str] | None = None) -> int:
     add_bench_arguments(parser)
     args = parser.parse_args(argv)
     if args.child:
-        print(json.dumps(_child(args.child, args.ambiguity, args.out)))
+        print(json.dumps(_child(args.child, args.ambiguity, args.out, args.engine)))
         return 0
     figures = run_bench(args)
     if args.json:

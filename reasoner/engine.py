@@ -89,6 +89,8 @@ class Options:
     team_defeat: bool = True
     well_founded: bool = True
     fact_kind: str = "strict"
+    #: ``auto`` (the compiled core where it is built, else Python), ``python`` or ``native``
+    engine: str = "auto"
 
     def __post_init__(self) -> None:
         if self.ambiguity not in ("propagating", "blocking"):
@@ -97,6 +99,16 @@ class Options:
             )
         if self.fact_kind not in ("strict", "defeasible"):
             raise ValueError(f"fact_kind must be 'strict' or 'defeasible', not {self.fact_kind!r}")
+        if self.engine not in ("auto", "python", "native"):
+            raise ValueError(f"engine must be 'auto', 'python' or 'native', not {self.engine!r}")
+        if self.engine == "native":
+            from .native import available
+
+            if not available():
+                raise ValueError(
+                    "engine 'native': the compiled core is not built here (scripts/setup.sh "
+                    "builds it where Rust is present); use 'auto' or 'python'"
+                )
 
 
 class Conclusions:
@@ -119,6 +131,7 @@ class Conclusions:
         "team_defeat",
         "well_founded",
         "rounds",
+        "engine",
     )
 
 

@@ -190,6 +190,7 @@ class Result:
             # "goals": only what the P_/Q_ goals depend on was grounded (reasoner/demand.py)
             "grounding": "whole" if self.fact_places is None else "goals",
             "unfounded_rounds": self.concl.rounds,
+            "engine": getattr(self.concl, "engine", "python"),
         }
 
     # -- questions -----------------------------------------------------------------------------

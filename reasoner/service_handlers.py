@@ -33,7 +33,13 @@ from protocol import (
 from protocol.keys import BadName, check_name
 from reasoner.library import Entry, Library
 
-_OPTION_KEYS = {"ambiguity": str, "team_defeat": bool, "well_founded": bool, "fact_kind": str}
+_OPTION_KEYS = {
+    "ambiguity": str,
+    "team_defeat": bool,
+    "well_founded": bool,
+    "fact_kind": str,
+    "engine": str,
+}
 #: Primitives per decision for which rules/explanations are built (a runaway theory is capped).
 MAX_EXPLAINED = 64
 #: what a decision reports: the motion primitives and the perception queries

@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from operator import itemgetter
 
-from . import engine
+from . import native
 from .demand import DemandGrounder
 from .engine import Options
 from .factstore import FactStore
@@ -402,7 +402,7 @@ class Theory:
         sup = self.g_sup
         if self.t_sup and inst_origin:
             sup = list(sup) + self._template_sup(heads, n_static, n_fact_end, inst_origin)
-        concl = engine.infer(extra.first_id + len(extra.texts), heads, kinds, bodies, sup, options)
+        concl = native.infer(extra.first_id + len(extra.texts), heads, kinds, bodies, sup, options)
         t2 = time.perf_counter()
         return Result(
             self,

@@ -5,7 +5,8 @@
 # Usage: scripts/setup.sh [--dev] [--no-rerun]
 #   --dev adds pytest, hypothesis, ruff and the `cluster` extra (Ray, ~200 MB: the tests start a Ray
 #   head for `kbs eval --cluster`); --no-rerun leaves out the `rerun` extra (rerun-sdk, about 660 MB
-#   with pyarrow: the recordings of `kbs up --rerun`/`--record` and `kbs view`).
+#   with pyarrow: the recordings of `kbs up --rerun`/`--record` and `kbs view`). Where cargo is
+#   present, the reasoner's compiled core (native/, the `native` extra) is built too.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -38,5 +39,12 @@ for arg in "$@"; do
     *) echo "setup: unknown option $arg (usage: scripts/setup.sh [--dev] [--no-rerun])" >&2; exit 2 ;;
   esac
 done
-$UV sync --frozen --quiet $dev "${rerun[@]}" "${cluster[@]}"
+# The reasoner's compiled core (native/, Rust): built where a Rust toolchain is present.
+native=()
+if command -v cargo >/dev/null 2>&1; then
+  native=(--extra native)
+else
+  echo "setup: no Rust toolchain (cargo): the reasoner runs its pure-Python engine"
+fi
+$UV sync --frozen --quiet $dev "${rerun[@]}" "${cluster[@]}" "${native[@]}"
 echo "setup: ready, the CLI is .venv/bin/kbs"

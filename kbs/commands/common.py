@@ -273,6 +273,14 @@ def inference_parent(local: bool) -> argparse.ArgumentParser:
     add_on_off(p, "--team-defeat", "team defeat", "on" if local else None)
     add_on_off(p, "--well-founded", "well-founded loop detection", "on" if local else None)
     p.add_argument(
+        "--engine",
+        choices=("auto", "python", "native"),
+        default="auto" if local else None,
+        help="inference engine: the compiled core (native, built by scripts/setup.sh where Rust "
+        "is present), the pure-Python reference, or auto (native where built; default"
+        + (")" if local else ": the reasoner's)"),
+    )
+    p.add_argument(
         "--goals",
         nargs="+",
         metavar="PREFIX",

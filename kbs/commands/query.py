@@ -79,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         options["team_defeat"] = args.team_defeat == "on"
     if args.well_founded:
         options["well_founded"] = args.well_founded == "on"
+    if args.engine:
+        options["engine"] = args.engine
     goals = list(args.goals or [])
     req = InferRequest(facts=facts, ask=list(args.ask), options=options, goals=goals)
     with open_client(args) as session:

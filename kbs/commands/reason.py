@@ -6,6 +6,7 @@ A literal in neither +d nor -d is undecided.
 
   kbs reason theories/pour.dfl --fact 'near(cup,bowl)' --json
   kbs reason t.dfl --ambiguity blocking --team-defeat off --well-founded off
+  kbs reason t.dfl --engine python          # the pure-Python reference engine
   kbs reason t.dfl --ask 'canPourTo(?s, cup)' --explain 'P_increaseTilting(cup)' --dot proof.dot
 
 --json prints one object: "+D", "-D", "+d", "-d" (sorted canonical literals), "perform" and
@@ -72,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         ambiguity=args.ambiguity,
         team_defeat=args.team_defeat == "on",
         well_founded=args.well_founded == "on",
+        engine=args.engine,
     )
     goals = tuple(args.goals) if args.goals else None
     result = theory.reason(args.fact, options=options, goals=goals, demand_min_facts=0)

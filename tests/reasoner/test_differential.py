@@ -18,6 +18,9 @@ from hypothesis import strategies as st
 
 from reasoner import Options, parse_theory_text
 from reasoner.engine import MINUS, PLUS
+from reasoner.native import available
+
+needs_native = pytest.mark.skipif(not available(), reason="the native engine is not built here")
 
 _spec = importlib.util.spec_from_file_location("naive_dl", Path(__file__).with_name("naive_dl.py"))
 naive_dl = importlib.util.module_from_spec(_spec)
@@ -64,12 +67,14 @@ def to_dfl(rules, facts, sup) -> str:
     return "\n".join(lines) + "\n"
 
 
-def check(rules, facts, sup, ambiguity, td, wf):
+def check(rules, facts, sup, ambiguity, td, wf, engine="python"):
     nrules = [naive_dl.NRule(f"r{i}", k, frozenset(b), h) for i, (k, b, h) in enumerate(rules)]
     nrules += [naive_dl.NRule(f"f{i}", "strict", frozenset(), f) for i, f in enumerate(facts)]
     want = naive_dl.naive_conclusions(nrules, sup, ambiguity, td, wf)
     theory = parse_theory_text(to_dfl(rules, facts, sup), "random.dfl")
-    res = theory.reason([], Options(ambiguity=ambiguity, team_defeat=td, well_founded=wf))
+    opts = Options(ambiguity=ambiguity, team_defeat=td, well_founded=wf, engine=engine)
+    res = theory.reason([], opts)
+    assert res.stats()["engine"] == engine
     c = res.concl
     texts = res.texts
     got = {k: set() for k in want}
@@ -83,11 +88,16 @@ def check(rules, facts, sup, ambiguity, td, wf):
     assert got == want, to_dfl(rules, facts, sup)
 
 
+#: The engines under test: the pure-Python one always, the compiled core where it is built.
+ENGINES = ["python", pytest.param("native", marks=needs_native)]
+
+
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize(("ambiguity", "td", "wf"), VARIANTS)
 @settings(
     max_examples=700, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )
 @given(theories())
-def test_engine_matches_naive_definitions(ambiguity, td, wf, theory):
+def test_engine_matches_naive_definitions(engine, ambiguity, td, wf, theory):
     rules, facts, sup = theory
-    check(rules, facts, sup, ambiguity, td, wf)
+    check(rules, facts, sup, ambiguity, td, wf, engine)

@@ -124,6 +124,24 @@ def test_semantics_options_are_applied(shared: Reasoner) -> None:
     _same_result(blocking.result, local)
 
 
+def test_the_engine_is_an_option_of_remote_inference(shared: Reasoner) -> None:
+    """``engine`` picks the pure-Python or the compiled engine; the result is the same, and a
+    name that is neither is a bad field, not a crash."""
+    from reasoner.native import available
+
+    facts, _ = situation(0)
+    py = shared.infer("pour", facts, options={"engine": "python"})
+    assert py.result["stats"]["engine"] == "python"
+    if available():
+        nat = shared.infer("pour", facts, options={"engine": "native"})
+        assert nat.result["stats"]["engine"] == "native"
+        for key in ("+D", "-D", "+d", "-d", "perform", "query"):
+            assert nat.result[key] == py.result[key], key
+    req = InferRequest(facts=facts, options={"engine": "fast"})
+    (raw,) = shared.get(keys.infer("pour"), req.encode())
+    assert decode(raw, ErrorReply).code == "bad_field"
+
+
 def _facts(seq: int, theory: str, facts: list[str], robot: str = "r1", **kw: object) -> bytes:
     return Facts(
         robot=robot, seq=seq, t=seq * 0.1, theory=theory, facts=dict.fromkeys(facts), **kw

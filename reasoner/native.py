@@ -1,0 +1,136 @@
+"""The compiled inference (``kbs_native``, built from ``native/`` where Rust is present) behind
+the same ``infer`` as ``engine.py``, and the choice between the two (``Options.engine``).
+
+The Rust core is a line-for-line port of ``engine.infer``: the same tags and the same proof
+order, so explanations read its conclusions unchanged; the pure-Python engine stays the
+reference (``tests/reasoner/test_native.py`` compares them on random theories in every variant).
+The indexes explanations read (rules by head, superiority by rule) are rebuilt in Python only
+when an explanation asks for them.
+"""
+
+from __future__ import annotations
+
+import functools
+from types import ModuleType
+
+from . import engine
+from .engine import Conclusions, Options
+from .syntax import DEFEATER, STRICT
+
+#: The engine names ``Options.engine`` takes: ``auto`` is the native one where it is built.
+ENGINES = ("auto", "python", "native")
+
+
+@functools.cache
+def module() -> ModuleType | None:
+    """The compiled core, or None where it is not built (``scripts/setup.sh`` says so)."""
+    try:
+        import kbs_native
+    except ImportError:
+        return None
+    return kbs_native
+
+
+def available() -> bool:
+    """Whether the native engine can run here."""
+    return module() is not None
+
+
+def chosen(options: Options) -> str:
+    """The engine that runs for these options: ``native`` or ``python``."""
+    if options.engine == "python" or (options.engine == "auto" and not available()):
+        return "python"
+    return "native"
+
+
+class NativeConclusions(Conclusions):
+    """Conclusions of the compiled core; the indexes explanations use are built when asked."""
+
+    __slots__ = ("_rules_for", "_sup_over", "_sup_under", "_pairs")
+
+    @property
+    def rules_for(self) -> list:  # type: ignore[override]
+        if self._rules_for is None:
+            out: list = [None] * len(self.D)
+            for r, h in enumerate(self.heads):
+                x = out[h]
+                if x is None:
+                    out[h] = [r]
+                else:
+                    x.append(r)
+            self._rules_for = out
+        return self._rules_for
+
+    @property
+    def sup_over(self) -> list:  # type: ignore[override]
+        if self._sup_over is None:
+            self._build_sup()
+        return self._sup_over
+
+    @property
+    def sup_under(self) -> list:  # type: ignore[override]
+        if self._sup_under is None:
+            self._build_sup()
+        return self._sup_under
+
+    def _build_sup(self) -> None:
+        """``sup_over``/``sup_under`` as engine.py builds them (pairs of complementary heads)."""
+        heads = self.heads
+        over: list = [()] * len(heads)
+        under: list = [()] * len(heads)
+        for w, lo in self._pairs:
+            if heads[w] != heads[lo] ^ 1:
+                continue
+            if over[w] == ():
+                over[w] = []
+            over[w].append(lo)
+            if under[lo] == ():
+                under[lo] = []
+            under[lo].append(w)
+        self._sup_over, self._sup_under = over, under
+
+
+def infer(
+    n_lits: int,
+    heads: list[int],
+    kinds: list[int],
+    bodies: list[tuple[int, ...]],
+    sup_pairs: list[tuple[int, int]],
+    options: Options,
+) -> Conclusions:
+    """``engine.infer`` by the engine ``options.engine`` chooses; ``.engine`` says which ran."""
+    which = chosen(options)
+    if which == "python":
+        out = engine.infer(n_lits, heads, kinds, bodies, sup_pairs, options)
+        out.engine = "python"
+        return out
+    core = module()
+    if core is None:
+        raise RuntimeError(
+            "the native engine is not built here (scripts/setup.sh builds it where cargo is "
+            "present); use engine 'python' or 'auto'"
+        )
+    AP = options.ambiguity == "propagating"
+    D, d, S, unfounded, stamp, dstamp, rounds = core.infer(
+        n_lits,
+        heads,
+        kinds,
+        bodies,
+        sup_pairs,
+        AP,
+        options.team_defeat,
+        options.well_founded,
+        STRICT,
+        DEFEATER,
+    )
+    out = NativeConclusions()
+    out.D, out.d, out.S = D, d, S
+    out.stamp, out.dstamp, out.unfounded = stamp, dstamp, unfounded
+    out.heads, out.kinds, out.bodies = heads, kinds, bodies
+    out._rules_for = out._sup_over = out._sup_under = None
+    out._pairs = sup_pairs
+    out.propagating, out.team_defeat = AP, options.team_defeat
+    out.well_founded = options.well_founded
+    out.rounds = rounds
+    out.engine = "native"
+    return out
