@@ -46,5 +46,9 @@ if command -v cargo >/dev/null 2>&1; then
 else
   echo "setup: no Rust toolchain (cargo): the reasoner runs its pure-Python engine"
 fi
-$UV sync --frozen --quiet $dev "${rerun[@]}" "${cluster[@]}" "${native[@]}"
+if ! $UV sync --frozen --quiet $dev "${rerun[@]}" "${cluster[@]}" "${native[@]}"; then
+  [ ${#native[@]} -gt 0 ] || exit 1
+  echo "setup: building the compiled core (native/) failed: the reasoner runs its pure-Python engine"
+  $UV sync --frozen --quiet $dev "${rerun[@]}" "${cluster[@]}"
+fi
 echo "setup: ready, the CLI is .venv/bin/kbs"
