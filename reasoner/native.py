@@ -11,6 +11,7 @@ when an explanation asks for them.
 from __future__ import annotations
 
 import functools
+import warnings
 from types import ModuleType
 
 from . import engine
@@ -19,14 +20,25 @@ from .syntax import DEFEATER, STRICT
 
 #: The engine names ``Options.engine`` takes: ``auto`` is the native one where it is built.
 ENGINES = ("auto", "python", "native")
+#: The core this Python side calls (native/Cargo.toml's version): an older build is not used.
+CORE_VERSION = "0.1.0"
 
 
 @functools.cache
 def module() -> ModuleType | None:
-    """The compiled core, or None where it is not built (``scripts/setup.sh`` says so)."""
+    """The compiled core, or None where it is not built (``scripts/setup.sh`` says so) or is
+    a build of another version (a warning: rerun scripts/setup.sh)."""
     try:
         import kbs_native
     except ImportError:
+        return None
+    if getattr(kbs_native, "__version__", None) != CORE_VERSION:
+        warnings.warn(
+            f"kbs_native {getattr(kbs_native, '__version__', '?')} is installed, this reasoner "
+            f"calls {CORE_VERSION}: the pure-Python engine runs (rerun scripts/setup.sh)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
         return None
     return kbs_native
 

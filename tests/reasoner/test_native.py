@@ -35,6 +35,19 @@ def test_the_native_engine_is_built_wherever_cargo_is() -> None:
     assert available(), "cargo is here but kbs_native is not installed: run scripts/setup.sh"
 
 
+def test_the_core_built_is_the_version_this_python_calls() -> None:
+    import tomllib
+
+    from reasoner.native import CORE_VERSION
+
+    cargo = tomllib.loads((Path(__file__).parents[2] / "native" / "Cargo.toml").read_text())
+    assert cargo["package"]["version"] == CORE_VERSION
+    if available():
+        import kbs_native
+
+        assert kbs_native.__version__ == CORE_VERSION
+
+
 def test_auto_is_native_where_built_and_python_is_always_there() -> None:
     assert chosen(Options(engine="python")) == "python"
     assert chosen(Options()) == ("native" if available() else "python")
