@@ -66,6 +66,8 @@ def summarize(
         "in_transit": m.get("in_transit"),
         "ball_retained": m.get("ball_retained"),
         "leaked": m.get("leaked", 0.0),
+        "collisions": m.get("collisions"),
+        "max_penetration_mm": m.get("max_penetration_mm"),
         "duration_s": round(result.sim_time, 3),
         "wall_s": round(result.wall_s, 2),
         "message": result.message,
@@ -98,6 +100,11 @@ def format_outcome(task: str, rec: dict[str, Any]) -> str:
         )
     if rec.get("leaked"):
         lines.append(f"  {rec['leaked']:g} bodies leaked through walls (a physics failure)")
+    if rec.get("collisions"):
+        lines.append(
+            f"  robot collisions in {rec['collisions']:g} control periods "
+            f"(deepest {rec.get('max_penetration_mm') or 0:g} mm)"
+        )
     if rec.get("scene"):
         sc = rec["scene"]  # every override, the file's included: enough to repeat the run
         given = " ".join(f"--set {k}={_toml(v)}" for k, v in sc.get("overrides", {}).items())

@@ -68,6 +68,33 @@ def _finite(name: str, arr: np.ndarray, limit: float | None = None) -> None:
         raise ProtocolError("bad_field", f"{name}: magnitude above {limit}")
 
 
+#: Most robot contacts in one state (pairs of bodies), and the deepest penetration accepted (m).
+MAX_CONTACTS = 1024
+MAX_DEPTH = 1.0
+CONTACT_KINDS = ("env", "self")
+
+
+def _contacts(schema: str, contacts: list[dict[str, Any]]) -> None:
+    """Each contact names two bodies, a kind of ``CONTACT_KINDS`` and a depth in [0, 1] m."""
+    if len(contacts) > MAX_CONTACTS:
+        raise ProtocolError("bad_field", f"{schema}.contacts: more than {MAX_CONTACTS}")
+    for i, c in enumerate(contacts):
+        where = f"{schema}.contacts[{i}]"
+        if set(c) != {"robot", "other", "kind", "depth"}:
+            raise ProtocolError("bad_field", f"{where}: keys robot, other, kind, depth")
+        if not all(isinstance(c[k], str) and c[k] for k in ("robot", "other")):
+            raise ProtocolError("bad_field", f"{where}: robot and other are body names")
+        if c["kind"] not in CONTACT_KINDS:
+            raise ProtocolError("bad_field", f"{where}.kind: one of {', '.join(CONTACT_KINDS)}")
+        depth = c["depth"]
+        if (
+            isinstance(depth, bool)
+            or not isinstance(depth, int | float)
+            or not 0.0 <= depth <= MAX_DEPTH
+        ):
+            raise ProtocolError("bad_field", f"{where}.depth: a number in [0, {MAX_DEPTH}] m")
+
+
 @dataclass
 class State(Message):
     """The sim's world at one control period.
@@ -78,7 +105,10 @@ class State(Message):
     containers and roles (names, sizes) so facts can be computed from geometry; ``measures`` are
     the sim's ground-truth counts (in source, in destination, spilled, ...), for evaluation only.
     ``epoch`` is the sim run's random tag, new at each sim start (``""``: an old sim, unknown);
-    ``seq`` and ``t`` move forward within one epoch.
+    ``seq`` and ``t`` move forward within one epoch. ``contacts`` are the robot's contacts in the
+    control period that led to this state, deepest per pair of bodies: ``{"robot": its body,
+    "other": a body, "kind": "env" (table, containers, obstacles) | "self" (the other arm),
+    "depth": penetration in m}`` (none are intended: the sim excludes the grasps).
     """
 
     SCHEMA = "kbs.State"
@@ -94,10 +124,12 @@ class State(Message):
     measures: dict[str, float] = field(default_factory=dict)
     lockstep: bool = False
     epoch: str = ""
+    contacts: list[dict[str, Any]] = field(default_factory=list)
 
     def validate(self) -> None:
         _clock(self.SCHEMA, self.t, seq=self.seq)
         _epoch(self.SCHEMA, self.epoch)
+        _contacts(self.SCHEMA, self.contacts)
         _joints(self.SCHEMA, self.joint_names, ("q", self.q), ("qd", self.qd))
         for group, arr in self.particles.items():
             if arr.ndim != 2 or arr.shape[1] != 3:

@@ -9,9 +9,11 @@
 - controlled continuous joints become revolute with limits of +-``CONTINUOUS_LIMIT``, so every
   joint has one coordinate (``nq == nv`` in both engines, joint ``i`` of the configuration is
   ``controlled_joints[i]``);
-- ``package://`` mesh paths are resolved to absolute paths of the example-robot-data files; meshes
-  MuJoCo cannot read (DAE) and all collision elements are dropped (the robot is a kinematic,
-  non-colliding body in the sim; contacts are made by the held objects);
+- ``package://`` mesh paths are resolved to absolute paths of the example-robot-data files, for
+  visuals and collisions alike; meshes MuJoCo cannot read (DAE) are dropped. Collision elements
+  stay (the PR2's 32 STL meshes and one box): MuJoCo collides their convex hulls (the sim gives
+  them collision bits, ``sim.scenes.common.robot_mjspec``) and the controller measures distances
+  to them (``controller.collision``); a collision mesh MuJoCo cannot read is dropped like a visual;
 - degenerate inertias (missing, tiny mass, inertia violating the triangle inequality) are fixed;
 - a ``<mujoco>`` compiler block keeps visuals, absolute mesh paths and fixed-joint links as bodies.
 
@@ -37,7 +39,7 @@ from robots.spec import (
 )
 
 #: Bumped whenever the processing below changes its output, so cached files are rebuilt.
-PROCESSOR_VERSION = 3
+PROCESSOR_VERSION = 4
 #: Inertia floors applied to every link so both engines get a valid, positive-definite body.
 MIN_MASS = 1e-3
 MIN_INERTIA = 1e-6
@@ -189,13 +191,11 @@ def _fix_inertial(link: ET.Element) -> None:
 
 
 def _resolve_meshes(robot: ET.Element, erd_robots: Path) -> None:
-    """Make mesh paths absolute, drop collisions and meshes MuJoCo cannot read."""
+    """Make mesh paths absolute; drop visual and collision meshes MuJoCo cannot read."""
     prefix = "package://example-robot-data/robots/"
     for link in robot.findall("link"):
-        for col in link.findall("collision"):
-            link.remove(col)
-        for vis in link.findall("visual"):
-            mesh = vis.find("geometry/mesh")
+        for el in link.findall("visual") + link.findall("collision"):
+            mesh = el.find("geometry/mesh")
             if mesh is None:
                 continue
             fn = mesh.get("filename", "")
@@ -206,7 +206,7 @@ def _resolve_meshes(robot: ET.Element, erd_robots: Path) -> None:
             else:
                 path = Path(fn)
             if path.suffix.lower() != ".stl" or not path.is_file():
-                link.remove(vis)
+                link.remove(el)
                 continue
             mesh.set("filename", str(path))
 

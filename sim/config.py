@@ -48,6 +48,11 @@ class PhysicsConfig:
     sleep: bool = True
     #: Joint armature of the robot: makes it a stiff, velocity-driven kinematic chain (see world).
     robot_armature: float = 100.0
+    #: The robot's URDF collision geoms collide with the environment and the other arm (False:
+    #: the robot touches nothing, as before issue 20; for comparisons).
+    robot_collisions: bool = True
+    #: ... and with the particles too (measured in BENCHMARKS.md "Robot collisions": off).
+    robot_particles: bool = False
 
 
 @dataclass(frozen=True)
@@ -95,6 +100,37 @@ class WineglassConfig:
     stem: float = bounded(0.1, 0.03, 0.15, unit="m")
 
 
+#: The obstacle scenes ``--obstacles NAME`` chooses (``sim.scenes.obstacles``).
+OBSTACLES = ("none", "between", "shelf", "clutter")
+
+
+@dataclass(frozen=True)
+class ObstacleConfig:
+    """Static obstacles of the pouring scene (issue 20); ``kind`` is ``--obstacles NAME``.
+
+    - ``between``: a tall bottle (a cylinder) standing on the table on the straight line from the
+      source's start to the destination, ``bottle_at`` of the way from the destination;
+    - ``shelf``: a board ``shelf_gap`` above the destination's rim, ``shelf_depth`` deep along the
+      approach from the destination's edge on the source's side, ``shelf_width`` across;
+    - ``clutter``: ``clutter_count`` more cups standing around the destination, their walls
+      ``clutter_gap`` (seeded, uniform) from the destination's, off the approach line.
+    """
+
+    kind: str = choice("none", *OBSTACLES)
+    bottle_radius: float = bounded(0.04, 0.01, 0.10, unit="m")
+    bottle_height: float = bounded(0.25, 0.05, 0.50, unit="m")
+    bottle_at: float = bounded(0.5, 0.2, 0.8)
+    shelf_gap: float = bounded(0.12, 0.04, 0.30, unit="m")
+    shelf_depth: float = bounded(0.30, 0.10, 0.50, unit="m")
+    shelf_width: float = bounded(0.40, 0.10, 0.80, unit="m")
+    shelf_thickness: float = bounded(0.02, 0.01, 0.05, unit="m")
+    clutter_count: int = bounded(3, 1, 6)
+    clutter_gap: tuple[float, float] = bounded((0.08, 0.12), 0.02, 0.30, unit="m", scalar=True)
+    clutter: CupConfig = field(
+        default_factory=lambda: CupConfig(inner_radius=0.04, height=0.10, sides=8)
+    )
+
+
 @dataclass(frozen=True)
 class PourConfig:
     """The pouring scene: source cup in the right gripper, destination cup on the table."""
@@ -120,6 +156,7 @@ class PourConfig:
     #: the table (and the robot's start pose with it) this much higher than the default (m)
     table_offset: float = bounded(0.0, -0.15, 0.15, unit="m")
     goal: int = bounded(40, 1, 400)
+    obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
 
 
 @dataclass(frozen=True)

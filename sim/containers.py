@@ -13,13 +13,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: collision bits: containers (1) touch particles (2); particles touch containers and each other;
-#: items (8: cubes) touch containers, the pusher (4) and each other (sticky cubes may stick
-#: together). Robot meshes have no bits: they touch nothing.
+#: collision bits: containers, the table and obstacles (1) touch particles (2); particles touch
+#: containers and each other; items (8: cubes) touch containers, the pusher (4) and each other
+#: (sticky cubes may stick together). The floor (contype 0) touches particles and items only, so
+#: the robot's base stands on it without a contact. Robot collision geoms: the body (base,
+#: torso, head: 16) touches the environment (1); each arm (32 right, 64 left) touches the
+#: environment and the other arm, never its own links (``sim.scenes.common.robot_mjspec``).
 CONTAINER_BITS = (1, 2)  # (contype, conaffinity)
 PARTICLE_BITS = (2, 1 | 2)
 ITEM_BITS = (8, 1 | 4 | 8)
 PUSHER_BITS = (4, 0)
+FLOOR_BITS = (0, 2 | 8)
+ROBOT_BODY_BITS = (16, 1)
+ROBOT_ARM_BITS = {"right": (32, 1 | 64), "left": (64, 1 | 32)}
+#: MuJoCo geom group of the robot's collision geoms (hidden in the viewer; the sim's contact
+#: readout tells them from the visuals, which never collide, and from the scenes' own geoms)
+ROBOT_COLLISION_GROUP = 3
 
 
 @dataclass(frozen=True)

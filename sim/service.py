@@ -151,6 +151,7 @@ def make_state(world: World, seq: int, lockstep: bool, scene: dict[str, Any]):
         measures=world.measures(),
         lockstep=lockstep,
         epoch=EPOCH,
+        contacts=world.contacts(),
     )
 
 

@@ -6,8 +6,17 @@ the commanded velocity (clipped to the URDF velocity limits and so that the next
 within the position limits); after the step its position is set to q_k + v dt. The heavy,
 non-colliding chain follows the command exactly, while the held containers, rigid children of
 the tool frames, move with a true velocity, so particles feel the moving walls (their friction
-included). The robot's meshes collide with nothing. (An armature of 1e4 broke the contact solve:
-particles fell through the held cup; 100 holds them, measured.)
+included). (An armature of 1e4 broke the contact solve: particles fell through the held cup; 100
+holds them, measured.)
+
+Robot contacts (issue 20): the robot's collision hulls collide with the table, the containers it
+does not hold, the obstacles and the other arm (``sim.scenes.common.robot_mjspec``); the chain
+still follows its command exactly, so a contact pushes what the robot touches and never the
+robot. Every contact of a robot collision geom (none is intended: the grasps are excluded, the
+scraping blade is a scene geom, particles are not counted) is read after each physics step;
+:meth:`World.contacts` gives the last control period's, deepest per pair, and the run's totals
+are ``collisions`` (control periods with a contact deeper than ``COLLISION_DEPTH``) and
+``max_penetration_mm`` in the measures.
 """
 
 from __future__ import annotations
@@ -22,6 +31,8 @@ from sim.containers import Container
 
 #: A command is refused when a speed exceeds this multiple of the joint's velocity limit.
 HUGE_FACTOR = 10.0
+#: A control period with a robot contact deeper than this counts as a collision (m).
+COLLISION_DEPTH = 0.001
 
 
 @dataclass
@@ -38,6 +49,8 @@ class SceneInfo:
     params: dict = field(default_factory=dict)  # scene facts for State.scene (radii, goal, ...)
     floor_z: float = 0.0
     table_top: float = 0.0
+    #: held object's body -> every tool frame gripping it (default: ``held``'s one frame)
+    grasps: dict[str, list[str]] = field(default_factory=dict)
 
 
 class CommandError(ValueError):
@@ -75,6 +88,7 @@ class World:
             name: model.body(name).id
             for name in {c.body for c in info.containers.values()} | set(info.objects)
         }
+        self._init_contacts()
         self._leaked: dict[str, np.ndarray] = {}
         self._inside_before: dict[tuple[str, str], np.ndarray] = {}
         #: bodies in a wall that entered it from inside (a leak once they reach its outer face)
@@ -87,6 +101,10 @@ class World:
         self._inside_before = {}
         self._in_wall = {}
         self.leak_log: list[tuple[float, str, int, str]] = []
+        self.collisions = 0
+        self.max_penetration = 0.0
+        self._period: dict[tuple[int, int], float] = {}
+        self._last_period: dict[tuple[int, int], float] = {}
 
     # --- commands ---------------------------------------------------------------------------
 
@@ -144,10 +162,18 @@ class World:
             d.qpos[self.qadr] = q + v * dt
             d.qvel[self.dadr] = v
             self._track_leaks()
+            self._track_contacts()
 
     def advance(self, period: float) -> None:
-        """Advance one control period (a whole number of physics steps)."""
+        """Advance one control period (a whole number of physics steps); count it as a
+        collision when a robot contact within it went deeper than ``COLLISION_DEPTH``."""
+        self._period = {}
         self.step(self.steps_per(period))
+        self._last_period = self._period
+        deepest = max(self._period.values(), default=0.0)
+        if deepest > COLLISION_DEPTH:
+            self.collisions += 1
+        self.max_penetration = max(self.max_penetration, deepest)
 
     def steps_per(self, period: float) -> int:
         """Physics steps in one control period."""
@@ -228,6 +254,67 @@ class World:
                     self._flag(g, crossed, f"through {name}")
                 self._inside_before[key] = now_in
 
+    def _init_contacts(self) -> None:
+        """Which geoms are the robot's collision geoms, and what their contacts count as."""
+        from sim.containers import ROBOT_COLLISION_GROUP
+
+        m = self.model
+        collides = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
+        self._robot_geom = (m.geom_group == ROBOT_COLLISION_GROUP) & collides
+        held = np.zeros(m.nbody, dtype=bool)  # held objects move with the robot: its side
+        for obj in self.info.held:
+            held[
+                self._body_id(
+                    self.info.containers[obj].body if obj in self.info.containers else obj
+                )
+            ] = True
+        self._robot_geom |= held[m.geom_bodyid]
+        loose = np.zeros(m.nbody, dtype=bool)
+        for ids in self.group_bodies.values():
+            loose[ids] = True
+        self._loose_geom = loose[m.geom_bodyid]  # particles, balls, cubes: not counted
+        self._any_robot = bool(self._robot_geom.any())
+
+    def _track_contacts(self) -> None:
+        """Deepest penetration per (robot geom, other geom) pair in this control period."""
+        n = self.data.ncon
+        if not n or not self._any_robot:
+            return
+        c = self.data.contact
+        g = np.asarray(c.geom[:n])
+        dist = np.asarray(c.dist[:n])
+        r0, r1 = self._robot_geom[g[:, 0]], self._robot_geom[g[:, 1]]
+        hit = (r0 | r1) & ~self._loose_geom[g[:, 0]] & ~self._loose_geom[g[:, 1]]
+        for i in np.flatnonzero(hit):
+            a, b = (int(g[i, 0]), int(g[i, 1])) if r0[i] else (int(g[i, 1]), int(g[i, 0]))
+            depth = max(0.0, -float(dist[i]))
+            if depth >= self._period.get((a, b), -1.0):
+                self._period[(a, b)] = depth
+
+    def contacts(self) -> list[dict]:
+        """The last control period's robot contacts, deepest per pair of bodies: ``{"robot":
+        robot body, "other": body, "kind": "self" (the other arm) | "env", "depth": m}``."""
+        import mujoco
+
+        m = self.model
+        best: dict[tuple[int, int], float] = {}
+        for (a, b), depth in self._last_period.items():
+            key = (int(m.geom_bodyid[a]), int(m.geom_bodyid[b]), bool(self._robot_geom[b]))
+            best[key] = max(best.get(key, 0.0), depth)
+
+        def name(i: int) -> str:
+            return mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i) or f"body{i}"
+
+        return [
+            {
+                "robot": name(a),
+                "other": name(b),
+                "kind": "self" if own else "env",
+                "depth": min(d, 1.0),
+            }
+            for (a, b, own), d in sorted(best.items())
+        ]
+
     def _flag(self, group: str, mask: np.ndarray, reason: str) -> None:
         new = mask & ~self._leaked[group]
         if new.any():
@@ -263,4 +350,7 @@ class World:
         """Ground-truth counts from geometry (see the scene's ``measure`` for its own terms)."""
         from sim.measures import measure
 
-        return measure(self)
+        out = measure(self)
+        out["collisions"] = float(self.collisions)
+        out["max_penetration_mm"] = round(1000.0 * self.max_penetration, 3)
+        return out

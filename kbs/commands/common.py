@@ -189,6 +189,12 @@ def scene_parent() -> argparse.ArgumentParser:
         help="set one scene field by its dotted key, after the file, e.g. --set "
         "particles.count=200 (repeatable)",
     )
+    g.add_argument(
+        "--obstacles",
+        metavar="NAME",
+        help="obstacle scene of the pouring task: between, shelf, clutter (sim/scenes/"
+        "obstacles.py); the same as --set obstacles.kind=NAME, after the other sets",
+    )
     return p
 
 
@@ -198,6 +204,8 @@ def scene_from_args(command: str, task: str, args: argparse.Namespace) -> Any:
     from sim.scene_file import SceneError, load_scene
 
     file, sets = getattr(args, "scene", None), list(getattr(args, "set", None) or [])
+    if getattr(args, "obstacles", None):
+        sets.append(f'obstacles.kind="{args.obstacles}"')
     if file is None and not sets:
         return None
     try:

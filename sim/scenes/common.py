@@ -12,7 +12,15 @@ import numpy as np
 
 from robots import RobotSpec
 from sim.config import PhysicsConfig
-from sim.containers import CONTAINER_BITS, PARTICLE_BITS, Container
+from sim.containers import (
+    CONTAINER_BITS,
+    FLOOR_BITS,
+    PARTICLE_BITS,
+    ROBOT_ARM_BITS,
+    ROBOT_BODY_BITS,
+    ROBOT_COLLISION_GROUP,
+    Container,
+)
 from sim.ik import solve_ik
 
 #: Torso height used by the start poses (PR2 and TIAGo torso lift joints).
@@ -31,8 +39,10 @@ def cup_container(name: str, c) -> Container:
 def robot_mjspec(robot: RobotSpec, physics: PhysicsConfig):
     """The robot's processed URDF as an MjSpec with the scene's physics options applied.
 
-    Robot geoms get no collision bits and the robot's bodies never sleep; every joint gets the
-    large armature that makes it a velocity-driven chain (see ``sim.world``).
+    Visual geoms get no collision bits; the URDF's collision geoms (convex hulls of its meshes)
+    go to group ``ROBOT_COLLISION_GROUP`` with the bits of :func:`robot_collision_bits` (none
+    when ``physics.robot_collisions`` is off). The robot's bodies never sleep; every joint gets
+    the large armature that makes it a velocity-driven chain (see ``sim.world``).
     """
     import mujoco
 
@@ -52,9 +62,19 @@ def robot_mjspec(robot: RobotSpec, physics: PhysicsConfig):
         j.armature = physics.robot_armature
         j.damping = [0.0, 0.0, 0.0]
         j.frictionloss = 0.0
-    for g in s.geoms:
-        g.contype = 0
-        g.conaffinity = 0
+    sides = arm_sides(robot, s)
+    for b in s.bodies:
+        for g in b.geoms:
+            collision = int(g.group) == 0  # MuJoCo's URDF import: visuals are group 1
+            g.contype, g.conaffinity = 0, 0
+            if collision:
+                g.group = ROBOT_COLLISION_GROUP
+                if physics.robot_collisions:
+                    g.contype, g.conaffinity = robot_collision_bits(sides.get(b.name), physics)
+                    if not physics.robot_particles:
+                        g.priority, g.condim = 1, 1
+                        g.solimp = ROBOT_CONTACT_SOLIMP
+                        g.solref = ROBOT_CONTACT_SOLREF
     for b in s.bodies:
         b.gravcomp = 1.0
     root = s.body("base_x_link")  # the robot's root body: its whole tree never sleeps
@@ -70,12 +90,82 @@ def robot_mjspec(robot: RobotSpec, physics: PhysicsConfig):
     floor.name = "floor"
     floor.type = mujoco.mjtGeom.mjGEOM_PLANE
     floor.size = [10, 10, 0.1]
-    floor.contype, floor.conaffinity = CONTAINER_BITS
+    floor.contype, floor.conaffinity = FLOOR_BITS
     floor.rgba = [0.35, 0.37, 0.4, 1]
     light = w.add_light()
     light.pos = [0.5, 0, 3.0]
     light.dir = [0, 0, -1]
     return s
+
+
+#: Contact parameters of the robot's collision geoms (their priority makes them the pair's):
+#: MuJoCo detects these contacts (the depth the sim reports) and they enter the solver, but
+#: with a direct stiffness and damping of 1e-9 (solref < 0), the smallest impedance and no
+#: friction (condim 1) their force is nil (measured: 2e-5 N, the robot's velocity changed by
+#: 1e-5 rad/s in a step, against 1.2e4 N and 0.23 rad/s with the scene's contact parameters).
+#: Everything the robot can touch is static or held by the robot, and the chain follows its
+#: command exactly whatever a contact does, so a real contact force could only shake the held
+#: objects: with the scene's parameters, the PR2's shoulders touching the scraping table during
+#: settling jerked the board and dropped all four cubes. (A gap does not do it: MuJoCo then
+#: reports every pair the broad phase finds, 880 in scrape.) With ``physics.robot_particles``
+#: the robot's contacts are normal ones instead (it then pushes particles).
+ROBOT_CONTACT_SOLREF = [-1e-9, -1e-9]
+ROBOT_CONTACT_SOLIMP = [1e-4, 1e-4, 0.001, 0.5, 2.0]
+
+
+def robot_collision_bits(side: str | None, physics: PhysicsConfig) -> tuple[int, int]:
+    """(contype, conaffinity) of a robot collision geom on arm ``side`` (None: base, torso,
+    head). Arms touch the environment and the other arm; the body touches the environment;
+    with ``physics.robot_particles`` both touch the particles too."""
+    contype, conaffinity = ROBOT_ARM_BITS[side] if side else ROBOT_BODY_BITS
+    if physics.robot_particles:
+        conaffinity |= PARTICLE_BITS[0]
+    return contype, conaffinity
+
+
+def _subtree(body) -> list:
+    """A spec body and every body below it."""
+    out = [body]
+    for child in body.bodies:
+        out.extend(_subtree(child))
+    return out
+
+
+def _joint_body(s, joint: str):
+    """The spec body a joint moves."""
+    for b in s.bodies:
+        if any(j.name == joint for j in b.joints):
+            return b
+    raise KeyError(joint)
+
+
+def arm_sides(robot: RobotSpec, s) -> dict[str, str]:
+    """Body name -> arm side ("right", "left") for every body moved by an arm's first joint."""
+    out: dict[str, str] = {}
+    for side, joints in robot.arm_joints.items():
+        for b in _subtree(_joint_body(s, joints[0])):
+            out[b.name] = side
+    return out
+
+
+def hand_bodies(robot: RobotSpec, s, side: str) -> list[str]:
+    """The bodies of one hand: the last arm joint's body and everything below it (palm,
+    fingers, tool frame, what the scene hung on it)."""
+    return [b.name for b in _subtree(_joint_body(s, robot.arm_joints[side][-1]))]
+
+
+def exclude_grasps(s, robot: RobotSpec, grasps: dict[str, list[str]]) -> None:
+    """No contacts between a held object's body and the hands holding it: ``grasps`` maps the
+    object's body to the tool frames that hold it (the grasp is a rigid attachment, as before;
+    the fingers' hulls would otherwise overlap the walls they hold)."""
+    side_of = {frame: side for side, frame in robot.tool_frames.items()}
+    for body, frames in grasps.items():
+        for frame in frames:
+            for hand in hand_bodies(robot, s, side_of[frame]):
+                if hand == body:
+                    continue
+                ex = s.add_exclude()
+                ex.bodyname1, ex.bodyname2 = hand, body
 
 
 def seeds_for(robot: RobotSpec, side: str) -> list[dict[str, float]]:
@@ -221,8 +311,14 @@ def matrix_to_quat(R: np.ndarray) -> list[float]:
     return [float(v) for v in quat]
 
 
+#: Thickness of a table's top board and side of its square legs (m).
+TABLE_BOARD = 0.04
+TABLE_LEG = 0.04
+
+
 def add_table(spec, name: str, center: tuple[float, float], half: tuple[float, float], top: float):
-    """A static table: a box whose top face is at height ``top``."""
+    """A static table: a board whose top face is at height ``top``, on four legs at its corners
+    (the robot's base stands under the board's edge, as at a real table)."""
     import mujoco
 
     b = spec.worldbody.add_body()
@@ -231,10 +327,20 @@ def add_table(spec, name: str, center: tuple[float, float], half: tuple[float, f
     g = b.add_geom()
     g.name = f"{name}_top"
     g.type = mujoco.mjtGeom.mjGEOM_BOX
-    g.size = [half[0], half[1], top / 2]
+    g.size = [half[0], half[1], TABLE_BOARD / 2]
+    g.pos = [0.0, 0.0, top / 2 - TABLE_BOARD / 2]
     g.contype, g.conaffinity = CONTAINER_BITS
     g.friction = [0.8, 0.005, 0.0001]
     g.rgba = [0.55, 0.4, 0.25, 1]
+    leg_h = (top - TABLE_BOARD) / 2
+    for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+        leg = b.add_geom()
+        leg.name = f"{name}_leg{i}"
+        leg.type = mujoco.mjtGeom.mjGEOM_BOX
+        leg.size = [TABLE_LEG / 2, TABLE_LEG / 2, leg_h]
+        leg.pos = [sx * (half[0] - TABLE_LEG / 2), sy * (half[1] - TABLE_LEG / 2), leg_h - top / 2]
+        leg.contype, leg.conaffinity = CONTAINER_BITS
+        leg.rgba = [0.45, 0.32, 0.2, 1]
     return b
 
 
@@ -350,6 +456,15 @@ def compile_world(spec, info, physics: PhysicsConfig, q0: np.ndarray, settle: fl
 
     from sim.world import World
 
+    exclude_grasps(
+        spec,
+        info.robot,
+        info.grasps
+        or {
+            info.containers[o].body if o in info.containers else o: [f]
+            for o, f in info.held.items()
+        },
+    )
     model = spec.compile()
     data = mujoco.MjData(model)
     world = World(model, data, info, physics)

@@ -85,6 +85,7 @@ def build(robot: RobotSpec, cfg: DrainConfig, physics: PhysicsConfig) -> World:
         roles={"source": pot.name, "destination": dest.name, "retained": "ball"},
         groups={"particles": names, "ball": ball},
         held={pot.name: tool},
+        grasps={pot.body: [tool, robot.tool_frames["left"]]},
         objects=[pot.name, dest.name],
         params={
             "particle_radius": p.radius,

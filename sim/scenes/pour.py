@@ -16,7 +16,7 @@ import numpy as np
 from robots import RobotSpec
 from sim.config import PhysicsConfig, PourConfig
 from sim.containers import Container, add_container
-from sim.scenes import common
+from sim.scenes import common, obstacles
 from sim.world import SceneInfo, World
 
 #: Tool frame target of the start pose, in the base frame (x forward, z up).
@@ -103,6 +103,10 @@ def build(robot: RobotSpec, cfg: PourConfig, physics: PhysicsConfig) -> World:
             g.contype, g.conaffinity = 1, 2
 
     src_world = np.array([dest_pos[0] + dx, dest_pos[1] + dy, src_bottom])
+    blocks = obstacles.add_obstacles(
+        spec, cfg.obstacles, cfg.seed, dest, dest_pos, src_world, table_top
+    )
+    obstacles.pair_with_held(spec, [g.name for g in holder.geoms], blocks)
     p = cfg.particles
     local = common.pack_spheres(source, p.count, p.radius, rng)
     names = common.add_spheres(
@@ -125,7 +129,8 @@ def build(robot: RobotSpec, cfg: PourConfig, physics: PhysicsConfig) -> World:
             "side": side,
             "start_distance": dist,
             "table": {"center": [0.0, 0.0], "half": [0.4, 1.4], "top": table_top},
-        },
+        }
+        | ({"obstacles": cfg.obstacles.kind} if blocks else {}),
         table_top=table_top,
     )
     return common.compile_world(spec, info, physics, q0)
