@@ -6,6 +6,11 @@ runs pinocchio kinematics and solves the QP, while the active primitives change 
 (through every primitive of the pour table and some combinations). Reports wall-clock p50/p99/max
 in ms, the thread's CPU time per tick (what the tick costs without preemption by other
 processes), and the split between SEMINT and kinematics + QP.
+
+Collision avoidance is on (``[collision]`` of the pour config; ``--no-avoid`` turns it off): the
+bowl stands on a table whose top is 5 cm under the cup's bottom, so the cup, the gripper and the
+forearm come within the influence distance as the primitives move them; the figures add the
+candidate pairs, the pairs the narrow phase measured and the damper rows per tick.
 """
 
 from __future__ import annotations
@@ -38,6 +43,49 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``kbs bench controller``."""
     parser.add_argument("--robot", default="pr2", choices=("pr2", "tiago"))
     parser.add_argument("--ticks", type=int, default=10_000, help="timed ticks (default 10000)")
+    parser.add_argument(
+        "--no-avoid", action="store_true", help="without collision avoidance (the QP as before)"
+    )
+
+
+def _scene(cup_w, bowl_pos: np.ndarray, frame: str) -> tuple[dict, dict]:
+    """A ``State.scene`` and ``State.objects`` for the bench: the held cup, the bowl, a table."""
+
+    def obj(T) -> dict:
+        import pinocchio as pin
+
+        x, y, z, w = pin.Quaternion(T.rotation).coeffs()
+        return {"pos": [float(v) for v in T.translation], "quat": [w, x, y, z]}
+
+    import pinocchio as pin
+
+    cup = {
+        "kind": "cup",
+        "radius": 0.035,
+        "sides": 8,
+        "height": 0.16,
+        "rim_height": 0.16,
+        "wall": 0.0088,
+    }
+    bowl = dict(cup, radius=0.05, height=0.12, rim_height=0.12)
+    bottom = cup_w.translation[2] - 0.08
+    top = bottom - 0.05
+    bowl_T = pin.SE3(np.eye(3), np.array([bowl_pos[0], bowl_pos[1], top]))
+    scene = {
+        "containers": {"cup": cup, "bowl": bowl},
+        "held": {"cup": frame},
+        "statics": [
+            {
+                "name": "table_top",
+                "type": "box",
+                "size": [0.4, 1.4, 0.02],
+                "pos": [float(bowl_pos[0]), float(bowl_pos[1]), top - 0.02],
+                "quat": [1.0, 0.0, 0.0, 0.0],
+            },
+        ],
+    }
+    cup_bottom = cup_w * pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.08]))
+    return scene, {"cup": obj(cup_bottom), "bowl": obj(bowl_T)}
 
 
 def _hold_pose(model) -> np.ndarray:
@@ -67,6 +115,10 @@ def run_bench(args: argparse.Namespace) -> dict:
     bowl_pos = cup_w.translation + np.array([0.05, 0.25, -0.25])
     servo = Servo(model, task, dt)
     servo.start(q, {"cup": cup_w, "bowl": pin.SE3(np.eye(3), bowl_pos)}, "cup", "bowl")
+    if not getattr(args, "no_avoid", False):
+        scene, objects = _scene(cup_w, bowl_pos, model.description.tool_frames[arm])
+        servo.avoid(scene, objects, q)
+    counts = np.zeros((args.ticks, 2))
     interp = Interpreter(task.semint, always=task.always, static=[])
     rng = np.random.default_rng(0)
     local = rng.uniform(-0.8, 0.8, (140, 3)) * np.array([0.035, 0.035, 0.07])
@@ -84,6 +136,8 @@ def run_bench(args: argparse.Namespace) -> dict:
         t1 = time.perf_counter()
         res = servo.tick(q, prims)
         q[:] = q + res.qdot * dt
+        if servo.collision is not None and 0 <= k - 200 < args.ticks:
+            counts[k - 200] = (servo.collision.checked, len(res.close))
         return t1 - t0, time.perf_counter() - t1
 
     for k in range(200):  # warm-up: allocations, solver caches
@@ -93,7 +147,7 @@ def run_bench(args: argparse.Namespace) -> dict:
     parts = np.empty((args.ticks, 2))
     for k in range(args.ticks):
         c0, t0 = time.thread_time(), time.perf_counter()
-        parts[k] = tick(k)
+        parts[k] = tick(k + 200)
         wall[k], cpu[k] = time.perf_counter() - t0, time.thread_time() - c0
     ms, cpu_ms, parts_ms = wall * 1e3, cpu * 1e3, parts * 1e3
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -111,6 +165,11 @@ def run_bench(args: argparse.Namespace) -> dict:
         "kinematics_qp_p50_ms": float(np.percentile(parts_ms[:, 1], 50)),
         "kinematics_qp_p99_ms": float(np.percentile(parts_ms[:, 1], 99)),
         "load_average": float(load),
+        "avoidance": servo.collision is not None,
+        "pairs": servo.collision.pairs if servo.collision is not None else 0,
+        "checked_mean": float(counts[:, 0].mean()),
+        "close_mean": float(counts[:, 1].mean()),
+        "close_max": int(counts[:, 1].max()),
     }
     print(f"controller tick on {args.robot} ({model.nv} dof, SEMINT + kinematics + QP)")
     print(f"  {args.ticks} ticks, primitives changing every {HOLD_TICKS} ticks")
@@ -125,6 +184,13 @@ def run_bench(args: argparse.Namespace) -> dict:
         f"  parts p50: SEMINT {out['semint_p50_ms']:.3f} ms, kinematics + QP "
         f"{out['kinematics_qp_p50_ms']:.3f} ms (p99 {out['kinematics_qp_p99_ms']:.3f} ms)"
     )
+    if out["avoidance"]:
+        print(
+            f"  collision avoidance: {out['pairs']} candidate pairs, {out['checked_mean']:.1f} "
+            f"measured a tick, {out['close_mean']:.1f} damper rows (max {out['close_max']})"
+        )
+    else:
+        print("  collision avoidance off")
     print(f"  machine load average {load:.2f} (other processes inflate the wall-clock tail)")
     return out
 

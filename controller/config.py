@@ -73,6 +73,67 @@ class Safety:
     step_m: float = 0.01
 
 
+@dataclass(frozen=True)
+class Avoidance:
+    """``[collision]``: collision avoidance in the QP (``controller/collision.py``,
+    ``controller/limits/collision.py``)."""
+
+    enabled: bool = True
+    #: d_s: the distance the QP keeps (m)
+    safety: float = 0.03
+    #: d_i: pairs nearer than this get a velocity damper (m)
+    influence: float = 0.10
+    #: xi: the approach speed allowed at d_i, falling to 0 at d_s (m/s)
+    speed: float = 0.05
+    #: slack weight of each damper row (the tasks' are 1e4: the task yields)
+    slack_weight: float = 1.0e8
+    #: the closest pairs kept per tick
+    max_pairs: int = 16
+    #: which groups are checked against which (``controller.collision.GROUPS``)
+    pairs: tuple[tuple[str, str], ...] = (
+        ("right_arm", "statics"),
+        ("right_arm", "containers"),
+        ("left_arm", "statics"),
+        ("left_arm", "containers"),
+        ("right_arm", "left_arm"),
+        ("body", "statics"),
+        ("held", "statics"),
+    )
+
+
+def _avoidance(raw: dict[str, Any], name: str) -> Avoidance:
+    """Validate ``[collision]``."""
+    from controller.collision import GROUPS, ROBOT_GROUPS
+
+    known = {f for f in Avoidance.__dataclass_fields__}
+    unknown = set(raw) - known
+    if unknown:
+        raise ValueError(f"task {name!r}, [collision]: unknown keys {sorted(unknown)}")
+    kw: dict[str, Any] = {}
+    for key in ("safety", "influence", "speed", "slack_weight"):
+        if key in raw:
+            kw[key] = float(raw[key])
+            if not kw[key] >= 0:
+                raise ValueError(f"task {name!r}, [collision].{key} must not be negative")
+    if "enabled" in raw:
+        kw["enabled"] = bool(raw["enabled"])
+    if "max_pairs" in raw:
+        kw["max_pairs"] = int(raw["max_pairs"])
+    if "pairs" in raw:
+        pairs = tuple(tuple(p) for p in raw["pairs"])
+        for p in pairs:
+            if len(p) != 2 or not set(p) <= set(GROUPS) or not set(p) & set(ROBOT_GROUPS):
+                raise ValueError(
+                    f"task {name!r}, [collision].pairs: {list(p)} is not two of {GROUPS} "
+                    "with a robot group"
+                )
+        kw["pairs"] = pairs
+    a = Avoidance(**kw)
+    if not 0.0 <= a.safety < a.influence:
+        raise ValueError(f"task {name!r}, [collision]: need 0 <= safety < influence")
+    return a
+
+
 def _safety(raw: dict[str, Any], name: str) -> Safety:
     """Validate ``[safety]``."""
     posture = raw.get("posture", [])
@@ -116,6 +177,7 @@ class TaskConfig:
     #: top of the task's: a precision theory may stop at its own ``few_left_below``.
     semint_by_theory: dict[str, SemintConfig] = field(default_factory=dict)
     safety: Safety = field(default_factory=Safety)
+    collision: Avoidance = field(default_factory=Avoidance)
 
     def always_for(self, theory: str) -> tuple[str, ...]:
         """The facts SEMINT computes every cycle when ``theory`` decides."""
@@ -209,6 +271,7 @@ def parse_task(raw: dict[str, Any], name: str = "task") -> TaskConfig:
         always_by_theory=by_theory,
         semint_by_theory=semint_by_theory,
         safety=_safety(raw.get("safety", {}), name),
+        collision=_avoidance(raw.get("collision", {}), name),
     )
 
 

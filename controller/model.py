@@ -67,9 +67,12 @@ class RobotModel:
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame index of a frame (link or tool frame) by name; clear error if absent."""
-        if not self.model.existFrame(name):
-            raise ValueError(f"frame {name!r} is not in the model of {self.description.name}")
-        return self.model.getFrameId(name)
+        cache = self.__dict__.setdefault("_frame_ids", {})
+        if name not in cache:
+            if not self.model.existFrame(name):
+                raise ValueError(f"frame {name!r} is not in the model of {self.description.name}")
+            cache[name] = self.model.getFrameId(name)
+        return cache[name]
 
     def update(self, q: np.ndarray) -> None:
         """Forward kinematics and all joint Jacobians for joint positions ``q`` (command order)."""

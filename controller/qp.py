@@ -3,9 +3,14 @@
 Variables s = (qdot, c): the n joint velocities (planar base, torso, arms) and one slack per task
 row (m rows). With task rows A_i qdot = b_i stacked into A qdot = b:
 
-    min_s   1/2 s^T H s,            H = diag(w_q, w_c)
+    min_s   1/2 s^T H s,            H = diag(w_q, w_c, w_e)
     s.t.    A qdot + c = b           (every row may be violated, at cost w_c c^2)
+            C qdot + e >= l_C        (collision avoidance, ``limits/collision.py``; e >= 0 at
+                                      cost w_e e^2, w_e >> w_c: the task yields first)
             l <= qdot <= u           (joint velocity, position and acceleration limits)
+
+with s = (qdot, c, e). Without inequality rows the problem (and its solver) is exactly the
+equality-only one, so a run that never comes near anything solves the same QPs as before.
 
 The slacks make every problem feasible whatever the twist and the limits; the joint weights w_q
 say which joints should move (a heavy base moves only when the arm cannot do it alone), and the
@@ -22,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.limits.collision import InequalityRows
 from controller.proxqp import proxsuite
 from controller.tasks import TaskRows
 
@@ -51,28 +57,43 @@ class FullBodyQP:
         self.eps_abs = eps_abs
         self._solver: proxsuite.proxqp.dense.QP | None = None
         self._m = -1
+        self._p = -1
         self._H_key: bytes = b""
 
-    def _solver_for(self, m: int) -> proxsuite.proxqp.dense.QP:
-        """The solver for m task rows, with its matrices; new ones only when m changes."""
-        if self._solver is None or m != self._m:
+    def _solver_for(self, m: int, p: int = 0) -> proxsuite.proxqp.dense.QP:
+        """The solver for m task rows and p inequality rows, with its matrices; new ones only
+        when m or p changes."""
+        if self._solver is None or m != self._m or p != self._p:
             n = self.n
-            qp = proxsuite.proxqp.dense.QP(n + m, m, 0, True)
+            k = n + m + p
+            qp = proxsuite.proxqp.dense.QP(k, m, p, True)
             qp.settings.eps_abs = self.eps_abs
             qp.settings.eps_rel = 0.0
             qp.settings.verbose = False
-            self._solver, self._m, self._H_key = qp, m, b""
-            self._H = np.zeros((n + m, n + m))
+            self._solver, self._m, self._p, self._H_key = qp, m, p, b""
+            self._H = np.zeros((k, k))
             self._H[np.arange(n), np.arange(n)] = self.w_q
-            self._A = np.zeros((m, n + m))
-            self._A[:, n:] = np.eye(m)
-            self._g = np.zeros(n + m)
-            self._l_box = np.full(n + m, -_SLACK_BOX)
-            self._u_box = np.full(n + m, _SLACK_BOX)
+            self._A = np.zeros((m, k))
+            self._A[:, n : n + m] = np.eye(m)
+            self._C = np.zeros((p, k)) if p else None
+            if p:
+                self._C[:, n + m :] = np.eye(p)
+            self._u_C = np.full(p, _SLACK_BOX) if p else None
+            self._g = np.zeros(k)
+            self._l_box = np.full(k, -_SLACK_BOX)
+            self._l_box[n + m :] = 0.0  # e >= 0
+            self._u_box = np.full(k, _SLACK_BOX)
         return self._solver
 
-    def solve(self, tasks: Sequence[TaskRows], lower: np.ndarray, upper: np.ndarray) -> QPSolution:
-        """Joint velocities best realising ``tasks`` within ``lower <= qdot <= upper``."""
+    def solve(
+        self,
+        tasks: Sequence[TaskRows],
+        lower: np.ndarray,
+        upper: np.ndarray,
+        inequalities: InequalityRows | None = None,
+    ) -> QPSolution:
+        """Joint velocities best realising ``tasks`` within ``lower <= qdot <= upper`` and,
+        as far as their slacks allow, ``inequalities``."""
         n = self.n
         if not tasks:
             qdot = np.clip(np.zeros(n), lower, upper)
@@ -80,8 +101,20 @@ class FullBodyQP:
         b = np.concatenate([t.b for t in tasks])
         w_c = np.concatenate([t.slack_weight for t in tasks])
         m = b.size
-        qp = self._solver_for(m)
-        A, H = self._A, self._H
+        ineq = inequalities if inequalities is not None and inequalities.lower.size else None
+        p = 0 if ineq is None else ineq.lower.size
+        if ineq is not None:
+            w_c = np.concatenate([w_c, ineq.slack_weight])
+        qp = self._solver_for(m, p)
+        A, H, C = self._A, self._H, self._C
+        l_C = None
+        if ineq is not None:
+            if ineq.C.shape != (p, n):
+                raise ValueError(f"inequality rows have shape {ineq.C.shape}, expected ({p}, {n})")
+            C[:, :n] = ineq.C
+            l_C = np.asarray(ineq.lower, dtype=float)
+            if not (np.all(np.isfinite(C)) and np.all(np.isfinite(l_C))):
+                raise ValueError("inequality rows contain NaN or infinity")
         row = 0
         for t in tasks:
             k = t.b.size
@@ -93,17 +126,17 @@ class FullBodyQP:
             raise ValueError("task rows contain NaN or infinity")
         key = w_c.tobytes()
         if key != self._H_key:
-            H[np.arange(n, n + m), np.arange(n, n + m)] = w_c
+            H[np.arange(n, n + m + p), np.arange(n, n + m + p)] = w_c
         np.maximum(lower, -_SLACK_BOX, out=self._l_box[:n])
         np.minimum(upper, _SLACK_BOX, out=self._u_box[:n])
         if not self._H_key:
-            qp.init(H, self._g, A, b, None, None, None, self._l_box, self._u_box)
+            qp.init(H, self._g, A, b, C, l_C, self._u_C, self._l_box, self._u_box)
             qp.solve()
             # Only now is there a previous result to warm-start from (asking earlier crashes).
             qp.settings.initial_guess = _WARM
         else:
             h = H if key != self._H_key else None
-            qp.update(h, None, A, b, None, None, None, self._l_box, self._u_box)
+            qp.update(h, None, A, b, C, l_C, self._u_C, self._l_box, self._u_box)
             qp.solve()
         self._H_key = key
         x = qp.results.x
@@ -112,7 +145,7 @@ class FullBodyQP:
             # Should not happen (the slacks make every problem feasible); never pass garbage on.
             self._H_key = b""
             qdot = np.clip(np.zeros(n), lower, upper)
-            return QPSolution(qdot=qdot, slack=np.zeros(m), status=status, iterations=0)
+            return QPSolution(qdot=qdot, slack=np.zeros(m + p), status=status, iterations=0)
         qdot = np.clip(x[:n], lower, upper)  # solver tolerance must not leak past a limit
         return QPSolution(
             qdot=qdot, slack=np.array(x[n:]), status=status, iterations=int(qp.results.info.iter)

@@ -4,7 +4,9 @@
 frame C (the robot base's heading at the start, z up), the grasp offsets gripper -> object centre
 (the object is welded to the gripper, so the offset measured once holds for the whole run) and
 the tilt direction n_t (left or right, from where the source starts). Each :meth:`Servo.tick`
-then runs kinematics, builds the task rows and limits, and solves the QP.
+then runs kinematics, builds the task rows and limits, and solves the QP. With collision
+avoidance (``[collision]``, :meth:`Servo.avoid` from the first state's scene), each tick adds a
+velocity-damper row per close pair of shapes (``controller/collision.py``).
 """
 
 from __future__ import annotations
@@ -15,8 +17,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from controller.collision import CollisionScene, Proximity
 from controller.config import FrameConfig, TaskConfig
-from controller.limits import acceleration_bounds, intersect, position_bounds, velocity_bounds
+from controller.limits import (
+    acceleration_bounds,
+    collision_rows,
+    intersect,
+    position_bounds,
+    velocity_bounds,
+)
 from controller.model import RobotModel
 from controller.qp import FullBodyQP
 from controller.tasks import FrameTwistTask
@@ -46,6 +55,8 @@ class TickResult:
     unknown: list[str]
     status: str
     active: dict[str, list[str]] = field(default_factory=dict)
+    #: the close pairs that got a damper row this tick
+    close: list[Proximity] = field(default_factory=list)
 
 
 class Servo:
@@ -66,6 +77,31 @@ class Servo:
         self.tasks: dict[str, list[FrameTwistTask]] = {}
         self.qdot = np.zeros(model.nv)
         self.started = False
+        #: the run's collision model (None: no avoidance)
+        self.collision: CollisionScene | None = None
+        #: object -> tool frame holding it (``start``: the sim's word, else the frame's arm)
+        self.holders: dict[str, str] = {}
+
+    def avoid(self, scene: Mapping, objects: Mapping, q: np.ndarray) -> CollisionScene | None:
+        """Build the run's collision model from the first state's ``scene`` and ``objects``
+        (``State.scene``, ``State.objects``) at joint positions ``q``; None when ``[collision]``
+        is off."""
+        cfg = self.task.collision
+        self.collision = None
+        scene = dict(scene)
+        if "held" not in scene:  # an old sim: each frame's object is held by its first arm
+            scene["held"] = dict(self.holders)
+        if cfg.enabled:
+            self.collision = CollisionScene(
+                self.model.description,
+                scene,
+                dict(objects),
+                np.asarray(q, dtype=float),
+                cfg.pairs,
+                cfg.influence,
+                cfg.max_pairs,
+            )
+        return self.collision
 
     def start(
         self,
@@ -90,10 +126,13 @@ class Servo:
         self.R_wc = yaw_rotation(yaw)
         roles = {"source": source, "destination": destination}
         self.tasks = {}
+        self.holders = {}
         for f in self.task.frames:
             obj_name = roles.get(f.object, f.object) if f.object else None
             holder = (held or {}).get(obj_name or "")
             arms = sorted(f.arms, key=lambda a: m.description.tool_frames[a] != holder)
+            if obj_name is not None and obj_name in objects:
+                self.holders[obj_name] = holder or m.description.tool_frames[arms[0]]
             rows = []
             for arm in arms:
                 fid = m.tool_frames[arm]
@@ -172,7 +211,14 @@ class Servo:
             ],
             [acceleration_bounds(self.qdot, self.task.acceleration, self.dt)],
         )
-        sol = self.qp.solve(rows, lo, hi)
+        close: list[Proximity] = []
+        ineq = None
+        if self.collision is not None:
+            c = self.task.collision
+            close = self.collision.close_pairs(q)
+            if close:
+                ineq = collision_rows(m, close, c.safety, c.influence, c.speed, c.slack_weight)
+        sol = self.qp.solve(rows, lo, hi, ineq)
         self.qdot = sol.qdot
         return TickResult(
             qdot=sol.qdot,
@@ -180,6 +226,7 @@ class Servo:
             unknown=unknown,
             status=sol.status,
             active=active,
+            close=close,
         )
 
     def stop(self) -> np.ndarray:

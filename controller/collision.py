@@ -1,0 +1,297 @@
+"""Distances between the robot's collision shapes and the scene's, for collision avoidance.
+
+The controller owns a MuJoCo model of its own (never the sim's): the processed URDF's collision
+geoms (the convex hulls of the PR2's 32 meshes, exactly the shapes the sim collides), the held
+objects as shapes on the tool frames holding them, and the scene the first state describes:
+``State.scene["statics"]`` (the table's board and legs, the obstacles) and the containers not
+held, each a cylinder around its polygonal walls (a box for box containers). Every shape
+belongs to one group:
+
+    right_arm, left_arm   the bodies an arm's first joint moves (hands included)
+    body                  the other robot bodies (base, torso, head)
+    held                  the held objects (they move with the hands holding them)
+    statics               the fixed boxes and cylinders of the scene
+    containers            the containers not held (the destination)
+
+and ``[collision].pairs`` in the task config lists which groups are checked against which (a
+hand never against the object it holds). :meth:`CollisionScene.close_pairs` runs, per tick:
+
+1. ``mj_kinematics`` at the tick's joint positions (the same tree as pinocchio's: one URDF);
+2. the broad phase, for every candidate pair of geoms at once, a lower bound of their distance
+   against the influence distance d_i: each robot shape is the sphere around its bounding box
+   (centre c_a, radius r_a); against a scene shape, a box or the box around a cylinder
+   (centre c_b, rotation R_b, half sizes h_b), the bound is |max(|R_b^T (c_a - c_b)| - h_b, 0)|
+   - r_a; between two robot shapes, |c_a - c_b| - r_a - r_b;
+3. the narrow phase for the pairs left: ``mj_geomDistance`` (GJK on the hulls), the signed
+   distance d and the witness points p_a (on the robot side) and p_b;
+4. the ``max_pairs`` closest pairs with d < d_i, as :class:`Proximity` (d, the points, the unit
+   normal n from p_b to p_a, and the bodies, i.e. the pinocchio frames the points move with).
+
+Why MuJoCo and not coal (pinocchio's ``GeometryModel``, also installed): on the same convex
+hulls, measured on the PR2 (one core, ``/tmp`` script in the issue 20 report), a gripper palm
+against a box took 25 us in MuJoCo and 22 us in coal, a forearm against the other forearm
+10 us against 57 us (and 30 to 220 us with coal's cached-guess functor); MuJoCo also gives the
+very hulls and distances the sim's contacts use, so "the QP kept 3 cm" and "the sim saw no
+contact" are statements about one geometry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from robots import RobotSpec
+
+GROUPS = ("right_arm", "left_arm", "body", "held", "statics", "containers")
+#: Groups whose shapes move with the robot (the ``a`` side of a pair).
+ROBOT_GROUPS = ("right_arm", "left_arm", "body", "held")
+#: MuJoCo's URDF import puts collision geoms in group 0 and visuals in group 1.
+_COLLISION_GROUP = 0
+
+
+@dataclass(frozen=True)
+class Proximity:
+    """One close pair: signed distance ``d`` (m), witness points (world), the unit normal ``n``
+    from ``p_b`` to ``p_a`` (the direction in which a grows the distance), and the robot bodies
+    (link names) ``p_a`` and ``p_b`` move with (``body_b`` is None for the scene)."""
+
+    d: float
+    p_a: np.ndarray
+    p_b: np.ndarray
+    n: np.ndarray
+    body_a: str
+    body_b: str | None
+    name_a: str
+    name_b: str
+
+
+def _side_bodies(spec: RobotSpec, model) -> dict[int, str]:
+    """MuJoCo body id -> arm side, for every body below an arm's first joint."""
+    out: dict[int, str] = {}
+    for side, joints in spec.arm_joints.items():
+        root = int(model.jnt_bodyid[model.joint(joints[0]).id])
+        for b in range(model.nbody):
+            k = b
+            while k > 0 and k != root:
+                k = int(model.body_parentid[k])
+            if k == root:
+                out[b] = side
+    return out
+
+
+def _held_shape(c: dict[str, Any]) -> tuple[str, list[float], float]:
+    """(MuJoCo type, size, centre height above the object's frame) of a container."""
+    if c.get("kind") == "board":
+        return "box", [float(v) for v in c["half"]], float(c.get("centre_z", 0.0))
+    h = float(c.get("rim_height", c.get("height", 0.0)))
+    wall = float(c.get("wall", 0.0))
+    if c.get("kind") == "cup":
+        r = (float(c["radius"]) + wall) / math.cos(math.pi / int(c.get("sides", 8)))
+        return "cylinder", [r, h / 2, 0.0], h / 2
+    return "box", [float(c["half_x"]) + wall, float(c["half_y"]) + wall, h / 2], h / 2
+
+
+class CollisionScene:
+    """The controller's collision model of the robot and one run's scene (see module doc)."""
+
+    def __init__(
+        self,
+        spec: RobotSpec,
+        scene: dict[str, Any],
+        objects: dict[str, dict[str, list[float]]],
+        q0: np.ndarray,
+        pairs: tuple[tuple[str, str], ...],
+        influence: float,
+        max_pairs: int,
+    ) -> None:
+        import mujoco
+
+        self.influence, self.max_pairs = float(influence), int(max_pairs)
+        s = mujoco.MjSpec.from_file(str(spec.urdf_path))
+        for b in s.bodies:  # visuals out: the model holds only what is measured
+            for g in list(b.geoms):
+                if int(g.group) != _COLLISION_GROUP:
+                    s.delete(g)
+        # First the robot alone: where the tool frames are at q0 (held objects hang on them).
+        m0 = s.compile()
+        d0 = mujoco.MjData(m0)
+        self._qadr0 = [int(m0.jnt_qposadr[m0.joint(j).id]) for j in spec.controlled_joints]
+        d0.qpos[self._qadr0] = q0
+        mujoco.mj_kinematics(m0, d0)
+        containers = scene.get("containers", {})
+        held = scene.get("held", {})
+        kinds = {"box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
+        extra: dict[str, str] = {}  # geom name -> group, for the shapes added here
+
+        def pose(name: str) -> tuple[np.ndarray, np.ndarray]:
+            o = objects[name]
+            R = np.zeros(9)
+            mujoco.mju_quat2Mat(R, np.asarray(o["quat"], dtype=float))
+            return np.asarray(o["pos"], dtype=float), R.reshape(3, 3)
+
+        for name, frame in held.items():
+            if name not in objects or name not in containers:
+                continue
+            kind, size, zc = _held_shape(containers[name])
+            p, R = pose(name)
+            c_world = p + R @ np.array([0.0, 0.0, zc])
+            bid = m0.body(frame).id
+            Rt, pt = d0.xmat[bid].reshape(3, 3), d0.xpos[bid]
+            g = s.body(frame).add_geom()
+            g.name = f"held:{name}"
+            g.type = kinds[kind]
+            g.size = size
+            g.pos = list(Rt.T @ (c_world - pt))
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, (Rt.T @ R).ravel())
+            g.quat = list(quat)
+            extra[g.name] = "held"
+        for name, c in containers.items():
+            if name in held or name not in objects:
+                continue
+            kind, size, zc = _held_shape(c)
+            p, R = pose(name)
+            b = s.worldbody.add_body()
+            b.name = f"container:{name}"
+            b.pos = list(p + R @ np.array([0.0, 0.0, zc]))
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, R.ravel())
+            b.quat = list(quat)
+            g = b.add_geom()
+            g.name = f"container:{name}"
+            g.type = kinds[kind]
+            g.size = size
+            extra[g.name] = "containers"
+        for st in scene.get("statics", []):
+            if st.get("type") not in kinds:
+                continue
+            b = s.worldbody.add_body()
+            b.name = f"static:{st['name']}"
+            b.pos = [float(v) for v in st["pos"]]
+            b.quat = [float(v) for v in st["quat"]]
+            g = b.add_geom()
+            g.name = f"static:{st['name']}"
+            g.type = kinds[st["type"]]
+            g.size = [float(v) for v in st["size"]]
+            extra[g.name] = "statics"
+        for g in s.geoms:  # nothing here is simulated, only measured
+            g.contype, g.conaffinity = 0, 0
+        self.model = m = s.compile()
+        self.data = mujoco.MjData(m)
+        self._qadr = np.array([int(m.jnt_qposadr[m.joint(j).id]) for j in spec.controlled_joints])
+        sides = _side_bodies(spec, m)
+        group = []
+        for gid in range(m.ngeom):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, gid) or ""
+            if name in extra:
+                group.append(extra[name])
+            else:
+                side = sides.get(int(m.geom_bodyid[gid]))
+                group.append(f"{side}_arm" if side else "body")
+        self.group = group
+        self.body_name = [
+            mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or ""
+            for g in range(m.ngeom)
+        ]
+        self.geom_name = [
+            mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"{self.body_name[g]}#{g}"
+            for g in range(m.ngeom)
+        ]
+        hands = {f: side for side, f in spec.tool_frames.items()}
+        held_side = {f"held:{o}": hands.get(f) for o, f in held.items()}
+        cand: list[tuple[int, int]] = []
+        wanted = {tuple(p) for p in pairs} | {tuple(reversed(p)) for p in pairs}
+        for a in range(m.ngeom):
+            if group[a] not in ROBOT_GROUPS:
+                continue
+            for b in range(m.ngeom):
+                if b == a or (group[a], group[b]) not in wanted:
+                    continue
+                if group[b] in ROBOT_GROUPS and b < a:
+                    continue  # robot-robot pairs once
+                if m.geom_bodyid[a] == m.geom_bodyid[b]:
+                    continue
+                # a held object is never checked against the arm holding it
+                for x, y in ((a, b), (b, a)):
+                    side = held_side.get(self.geom_name[x])
+                    if side and group[y] == f"{side}_arm":
+                        break
+                else:
+                    cand.append((a, b))
+        self.candidates = np.array(cand, dtype=int).reshape(-1, 2)
+        # bounding spheres around the geoms' boxes (MuJoCo's geom_aabb: centre, half sizes in
+        # the geom frame), and the half sizes of the scene's boxes (a cylinder's box: r, r, h)
+        self._aabb_c = m.geom_aabb[:, :3].copy()
+        self._aabb_r = np.linalg.norm(m.geom_aabb[:, 3:], axis=1)
+        half = m.geom_size.copy()
+        cyl = m.geom_type == mujoco.mjtGeom.mjGEOM_CYLINDER
+        half[cyl] = np.stack([half[cyl, 0], half[cyl, 0], half[cyl, 1]], axis=1)
+        self._half = half
+        b = self.candidates[:, 1]
+        self._vs_scene = np.array([group[i] not in ROBOT_GROUPS for i in b], dtype=bool)
+        self._fromto = np.zeros(6)
+        #: pairs the narrow phase measured in the last call (for the benchmark)
+        self.checked = 0
+
+    @property
+    def pairs(self) -> int:
+        """Candidate pairs the broad phase looks at each tick."""
+        return len(self.candidates)
+
+    def close_pairs(self, q: np.ndarray) -> list[Proximity]:
+        """The closest pairs (at most ``max_pairs``) nearer than the influence distance."""
+        import mujoco
+
+        m, d = self.model, self.data
+        d.qpos[self._qadr] = q
+        mujoco.mj_kinematics(m, d)
+        if not len(self.candidates):
+            self.checked = 0
+            return []
+        a, b = self.candidates[:, 0], self.candidates[:, 1]
+        xmat = d.geom_xmat.reshape(-1, 3, 3)
+        centre = d.geom_xpos + np.einsum("gij,gj->gi", xmat, self._aabb_c)
+        gap = np.empty(len(a))
+        s = self._vs_scene
+        local = np.einsum("pji,pj->pi", xmat[b[s]], centre[a[s]] - d.geom_xpos[b[s]])
+        excess = np.maximum(np.abs(local) - self._half[b[s]], 0.0)
+        gap[s] = np.linalg.norm(excess, axis=1) - self._aabb_r[a[s]]
+        r = ~s
+        gap[r] = np.linalg.norm(centre[a[r]] - centre[b[r]], axis=1)
+        gap[r] -= self._aabb_r[a[r]] + self._aabb_r[b[r]]
+        near = np.flatnonzero(gap < self.influence)
+        self.checked = len(near)
+        found: list[tuple[float, int, np.ndarray]] = []
+        for i in near:
+            ga, gb = int(a[i]), int(b[i])
+            dist = mujoco.mj_geomDistance(m, d, ga, gb, self.influence, self._fromto)
+            if dist < self.influence:
+                found.append((float(dist), int(i), self._fromto.copy()))
+        found.sort(key=lambda f: (f[0], f[1]))
+        out = []
+        for dist, i, ft in found[: self.max_pairs]:
+            ga, gb = int(a[i]), int(b[i])
+            p_a, p_b = ft[:3], ft[3:]
+            v = p_a - p_b
+            norm = float(np.linalg.norm(v))
+            if norm < 1e-9:  # touching: the centres' direction
+                v = d.geom_xpos[ga] - d.geom_xpos[gb]
+                norm = float(np.linalg.norm(v)) or 1.0
+            n = v / norm if dist >= 0 else -v / norm
+            robot_b = self.group[gb] in ROBOT_GROUPS
+            out.append(
+                Proximity(
+                    d=dist,
+                    p_a=p_a,
+                    p_b=p_b,
+                    n=n,
+                    body_a=self.body_name[ga],
+                    body_b=self.body_name[gb] if robot_b else None,
+                    name_a=self.geom_name[ga],
+                    name_b=self.geom_name[gb],
+                )
+            )
+        return out
