@@ -43,6 +43,16 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--solver", choices=("CG", "Newton", "PGS"), default=None)
     parser.add_argument("--cone", choices=("elliptic", "pyramidal"), default=None)
     parser.add_argument("--no-sleep", action="store_true", help="disable MuJoCo's sleeping")
+    parser.add_argument(
+        "--no-robot-collisions",
+        action="store_true",
+        help="robot collision geoms off (the sim before issue 20)",
+    )
+    parser.add_argument(
+        "--robot-particles",
+        action="store_true",
+        help="robot collision geoms touch the particles too (normal contacts)",
+    )
     parser.add_argument("--all-cores", action="store_true", help="do not pin to one core")
 
 
@@ -57,6 +67,10 @@ def _physics(args: argparse.Namespace, cfg):
     }
     if args.no_sleep:
         changes["sleep"] = False
+    if getattr(args, "no_robot_collisions", False):
+        changes["robot_collisions"] = False
+    if getattr(args, "robot_particles", False):
+        changes["robot_particles"] = True
     return dataclasses.replace(ph, **changes)
 
 
@@ -161,6 +175,8 @@ def run_bench(args: argparse.Namespace) -> dict:
         "tolerance": physics.tolerance,
         "ls_iterations": physics.ls_iterations,
         "sleep": physics.sleep,
+        "robot_collisions": physics.robot_collisions,
+        "robot_particles": physics.robot_particles,
         "flow_start_s": None if first is None else round(first, 2),
         "flow_half_s": None if half is None else round(half, 2),
         "counts_add_up": counts_ok,

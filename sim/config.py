@@ -119,7 +119,8 @@ class ObstacleConfig:
     kind: str = choice("none", *OBSTACLES)
     bottle_radius: float = bounded(0.04, 0.01, 0.10, unit="m")
     bottle_height: float = bounded(0.25, 0.05, 0.50, unit="m")
-    bottle_at: float = bounded(0.5, 0.2, 0.8)
+    #: 0.35, not half way: there the PR2's idle left arm stands in the bottle at seed 1's start
+    bottle_at: float = bounded(0.35, 0.2, 0.8)
     shelf_gap: float = bounded(0.12, 0.04, 0.30, unit="m")
     shelf_depth: float = bounded(0.30, 0.10, 0.50, unit="m")
     shelf_width: float = bounded(0.40, 0.10, 0.80, unit="m")
