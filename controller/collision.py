@@ -66,6 +66,11 @@ class Proximity:
     body_b: str | None
     name_a: str
     name_b: str
+    #: the groups of the two shapes (``GROUPS``)
+    group_a: str = ""
+    group_b: str = ""
+    #: world height of the top of the b shape (a scene box or cylinder; its bounding box's)
+    top_b: float = float("nan")
 
 
 def _side_bodies(spec: RobotSpec, model) -> dict[int, str]:
@@ -282,6 +287,8 @@ class CollisionScene:
                 norm = float(np.linalg.norm(v)) or 1.0
             n = v / norm if dist >= 0 else -v / norm
             robot_b = self.group[gb] in ROBOT_GROUPS
+            R = d.geom_xmat[gb].reshape(3, 3)
+            top = float(d.geom_xpos[gb][2] + np.abs(R[2]) @ self._half[gb])
             out.append(
                 Proximity(
                     d=dist,
@@ -292,6 +299,9 @@ class CollisionScene:
                     body_b=self.body_name[gb] if robot_b else None,
                     name_a=self.geom_name[ga],
                     name_b=self.geom_name[gb],
+                    group_a=self.group[ga],
+                    group_b=self.group[gb],
+                    top_b=top,
                 )
             )
         return out

@@ -89,6 +89,11 @@ class Avoidance:
     slack_weight: float = 1.0e8
     #: the closest pairs kept per tick
     max_pairs: int = 16
+    #: clearance (``controller/tasks/clearance.py``): a held object pressed sideways against a
+    #: scene shape whose top is at most ``lift_max`` above it rises at ``lift_speed`` (0: never)
+    lift_speed: float = 0.02
+    lift_max: float = 0.10
+    lift_weight: float = 1.0e5
     #: which groups are checked against which (``controller.collision.GROUPS``)
     pairs: tuple[tuple[str, str], ...] = (
         ("right_arm", "statics"),
@@ -110,7 +115,15 @@ def _avoidance(raw: dict[str, Any], name: str) -> Avoidance:
     if unknown:
         raise ValueError(f"task {name!r}, [collision]: unknown keys {sorted(unknown)}")
     kw: dict[str, Any] = {}
-    for key in ("safety", "influence", "speed", "slack_weight"):
+    for key in (
+        "safety",
+        "influence",
+        "speed",
+        "slack_weight",
+        "lift_speed",
+        "lift_max",
+        "lift_weight",
+    ):
         if key in raw:
             kw[key] = float(raw[key])
             if not kw[key] >= 0:

@@ -29,6 +29,7 @@ from controller.limits import (
 from controller.model import RobotModel
 from controller.qp import FullBodyQP
 from controller.tasks import FrameTwistTask
+from controller.tasks.clearance import clearance_rows
 from controller.twist import boolean_set, eq1_twist, eq3_twist, primitive_name, tilt_direction
 
 
@@ -218,6 +219,13 @@ class Servo:
             close = self.collision.close_pairs(q)
             if close:
                 ineq = collision_rows(m, close, c.safety, c.influence, c.speed, c.slack_weight)
+                lift = (
+                    clearance_rows(m, close, c.lift_speed, c.lift_max, c.lift_weight)
+                    if c.lift_speed > 0
+                    else None
+                )
+                if lift is not None:
+                    rows.append(lift)
         sol = self.qp.solve(rows, lo, hi, ineq)
         self.qdot = sol.qdot
         return TickResult(

@@ -29,15 +29,18 @@ def _pose(T: pin.SE3) -> dict:
     return {"pos": [float(v) for v in T.translation], "quat": [float(w), x, y, z]}
 
 
-def _scene(pr2, q, obstacle: bool) -> tuple[dict, dict, dict]:
-    """State.scene and State.objects of the test world, and the objects as placements."""
+def _scene(pr2, q, obstacle: bool, below: float = 0.05) -> tuple[dict, dict, dict]:
+    """State.scene and State.objects of the test world, and the objects as placements: the
+    table ``below`` the cup's bottom (a narrow one, from 12 cm behind the cup's axis to 42 cm
+    ahead, 24 cm wide: the holding pose's other arm and forearm are clear of it), the bottle
+    (25 cm) 20 cm ahead of the cup's axis."""
     pr2.update(q)
     tool = pr2.placement(pr2.tool_frames["right"])
     cup = pin.SE3(np.eye(3), tool.translation - np.array([0.0, 0.0, 0.096]))  # outer bottom
-    top = cup.translation[2] - 0.05
+    top = cup.translation[2] - below
     statics = [
-        {"name": "table_top", "type": "box", "size": [0.4, 1.4, 0.02],
-         "pos": [float(cup.translation[0]), float(cup.translation[1]), top - 0.02],
+        {"name": "table_top", "type": "box", "size": [0.27, 0.12, 0.02],
+         "pos": [float(cup.translation[0]) + 0.15, float(cup.translation[1]), top - 0.02],
          "quat": [1.0, 0.0, 0.0, 0.0]},
     ]  # fmt: skip
     if obstacle:
@@ -51,27 +54,44 @@ def _scene(pr2, q, obstacle: bool) -> tuple[dict, dict, dict]:
     return scene, {"cup": _pose(cup)}, {"cup": cup}
 
 
-def _drive(pr2, q0, primitive: str, avoid: bool, obstacle: bool, ticks: int) -> float:
-    """Run ``ticks`` servo ticks of one primitive; the closest robot-scene distance after."""
+def _drive(
+    pr2,
+    q0,
+    primitive: str,
+    avoid: bool,
+    obstacle: bool,
+    ticks: int,
+    below: float = 0.05,
+    only: str = "",
+) -> tuple[float, float, np.ndarray]:
+    """Run ``ticks`` servo ticks of one primitive: the closest robot-scene distance after, the
+    closest over the run (every 10 ticks) and the last configuration (``only``: distances to
+    that scene shape only)."""
     task = load_task("pour")
     task = dataclasses.replace(task, collision=dataclasses.replace(task.collision, enabled=avoid))
-    scene, objects, placements = _scene(pr2, q0, obstacle)
+    scene, objects, placements = _scene(pr2, q0, obstacle, below)
     servo = Servo(pr2, task, DT)
     q = q0.copy()
     servo.start(q, placements, "cup", None, scene["held"])
     assert (servo.avoid(scene, objects, q) is not None) == avoid
-    closest = np.inf
-    for _ in range(ticks):
-        res = servo.tick(q, [primitive])
-        assert res.status == "PROXQP_SOLVED"
-        q = q + res.qdot * DT
     probe = CollisionScene(
         pr2.description, scene, objects, q0, task.collision.pairs, influence=1.0, max_pairs=999
     )
-    for p in probe.close_pairs(q):
-        if p.body_b is None:
-            closest = min(closest, p.d)
-    return closest
+
+    def closest(q: np.ndarray) -> float:
+        pairs = probe.close_pairs(q)
+        return min(
+            (p.d for p in pairs if p.body_b is None and p.name_b.endswith(only)), default=np.inf
+        )
+
+    worst = np.inf
+    for k in range(ticks):
+        res = servo.tick(q, [primitive])
+        assert res.status == "PROXQP_SOLVED"
+        q = q + res.qdot * DT
+        if k % 10 == 0:
+            worst = min(worst, closest(q))
+    return closest(q), min(worst, closest(q)), q
 
 
 @pytest.mark.parametrize(
@@ -83,7 +103,24 @@ def test_qp_stops_at_the_safety_distance(pr2, hold_q, primitive, obstacle):
     d_s = load_task("pour").collision.safety
     # 8 s at alpha = 2 cm/s: 16 cm of travel towards a shape 5 cm (table) / 12 cm (bottle) away
     q0 = hold_q(pr2)
-    on = _drive(pr2, q0, primitive, avoid=True, obstacle=obstacle, ticks=400)
-    off = _drive(pr2, q0, primitive, avoid=False, obstacle=obstacle, ticks=400)
+    on, _, _ = _drive(pr2, q0, primitive, avoid=True, obstacle=obstacle, ticks=400)
+    off, _, _ = _drive(pr2, q0, primitive, avoid=False, obstacle=obstacle, ticks=400)
     assert d_s - 0.002 <= on <= d_s + 0.01, on  # held at the safety distance
     assert off < 0.0, off  # without avoidance the cup goes into it
+
+
+def test_a_held_cup_pressed_against_a_low_bottle_rises_over_it(pr2, hold_q):
+    """The ``between`` case: the cup's bottom 20 cm above the table, the bottle 25 cm tall on its
+    path. The dampers alone would hold it still against the bottle; the clearance row lifts it
+    over (``controller/tasks/clearance.py``), never nearer than the safety distance."""
+    d_s = load_task("pour").collision.safety
+    q0 = hold_q(pr2)
+    pr2.update(q0)
+    x0 = pr2.placement(pr2.tool_frames["right"]).translation[0]
+    _, worst, q = _drive(
+        pr2, q0, "moveForward(cup)", True, True, 1500, below=0.20, only="obstacle_bottle"
+    )
+    pr2.update(q)
+    x = pr2.placement(pr2.tool_frames["right"]).translation[0]
+    assert x - x0 > 0.30, x - x0  # past the bottle (its axis 20 cm ahead, 4 cm wide)
+    assert worst >= d_s - 0.003, worst
