@@ -152,9 +152,23 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "spilled_std": sp_s,
                 "success_rate": sum(1 for r in rs if r["success"]) / len(rs),
                 "duration_mean_s": dur_m,
+                **_collision_columns(rs),
             }
         )
     return out
+
+
+def _collision_columns(rs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Runs with robot collisions recorded (issue 20): how many collided, the periods with a
+    collision over all runs, the deepest penetration; nothing for older records."""
+    known = [r for r in rs if r.get("collisions") is not None]
+    if not known:
+        return {}
+    return {
+        "collided_runs": sum(1 for r in known if r["collisions"] > 0),
+        "collisions": sum(r["collisions"] for r in known),
+        "max_penetration_mm": max(r.get("max_penetration_mm") or 0.0 for r in known),
+    }
 
 
 def _reached(r: dict[str, Any]) -> bool:
