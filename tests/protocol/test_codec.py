@@ -94,3 +94,23 @@ def test_keys_put_ids_before_kinds() -> None:
     assert keys.decision("pr2") == "kbs/pr2/decision"
     assert keys.infer("pour_precise") == "kbs/reasoner/infer/pour_precise"
     assert keys.alive("reasoner", "main") == "kbs/alive/reasoner/main"
+
+
+def test_state_contacts_round_trip_and_bad_ones_are_refused() -> None:
+    """``State.contacts`` (issue 20): two body names, a kind, a depth in [0, 1] m."""
+    good = {"robot": "r_forearm_link", "other": "table", "kind": "env", "depth": 0.004}
+    s = _state()
+    s.contacts = [good]
+    assert p.decode(s.encode(), p.State).contacts == [good]
+    for bad in (
+        {**good, "kind": "friendly"},
+        {**good, "depth": -0.001},
+        {**good, "depth": 2.0},
+        {**good, "depth": True},
+        {**good, "other": ""},
+        {"robot": "a", "other": "b", "kind": "self"},
+    ):
+        s.contacts = [bad]
+        assert isinstance(p.try_decode(s.encode(), p.State), p.ProtocolError), bad
+    s.contacts = [good] * (p.messages.MAX_CONTACTS + 1)
+    assert isinstance(p.try_decode(s.encode(), p.State), p.ProtocolError)
