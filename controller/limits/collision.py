@@ -56,7 +56,7 @@ def collision_rows(
         """n-free linear Jacobian of a point on ``body``: J_v - [p - o]x J_w."""
         if body not in frames:
             fid = model.frame_id(body)
-            frames[body] = (model.jacobian(fid), model.placement(fid).translation)
+            frames[body] = (model.jacobian(fid), model.data.oMf[fid].translation)
         J, o = frames[body]
         r = point - o
         skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
