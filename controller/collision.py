@@ -73,6 +73,31 @@ class Proximity:
     top_b: float = float("nan")
 
 
+#: The robot's collision-only MjSpec and its compiled model, per processed URDF: parsing, taking
+#: the visuals out and the first compile (the hulls) cost ~2 s; a copy compiles in ~0.1 s.
+_ROBOTS: dict[str, tuple[Any, Any]] = {}
+
+
+def _robot_spec(spec: RobotSpec) -> tuple[Any, Any]:
+    """The cached (MjSpec, MjModel) of the robot's collision geoms alone."""
+    import mujoco
+
+    key = str(spec.urdf_path)
+    if key not in _ROBOTS:
+        s = mujoco.MjSpec.from_file(key)
+        for b in s.bodies:  # visuals out: the model holds only what is measured
+            for g in list(b.geoms):
+                if int(g.group) != _COLLISION_GROUP:
+                    s.delete(g)
+        _ROBOTS[key] = (s, s.compile())
+    return _ROBOTS[key]
+
+
+def warm(spec: RobotSpec) -> None:
+    """Build the cached robot part now (a controller does it before its first state)."""
+    _robot_spec(spec)
+
+
 def _side_bodies(spec: RobotSpec, model) -> dict[int, str]:
     """MuJoCo body id -> arm side, for every body below an arm's first joint."""
     out: dict[int, str] = {}
@@ -115,13 +140,9 @@ class CollisionScene:
         import mujoco
 
         self.influence, self.max_pairs = float(influence), int(max_pairs)
-        s = mujoco.MjSpec.from_file(str(spec.urdf_path))
-        for b in s.bodies:  # visuals out: the model holds only what is measured
-            for g in list(b.geoms):
-                if int(g.group) != _COLLISION_GROUP:
-                    s.delete(g)
-        # First the robot alone: where the tool frames are at q0 (held objects hang on them).
-        m0 = s.compile()
+        base, m0 = _robot_spec(spec)
+        s = base.copy()
+        # The robot alone: where the tool frames are at q0 (held objects hang on them).
         d0 = mujoco.MjData(m0)
         self._qadr0 = [int(m0.jnt_qposadr[m0.joint(j).id]) for j in spec.controlled_joints]
         d0.qpos[self._qadr0] = q0

@@ -781,8 +781,7 @@ class ControlLoop:
             log.info("SEMINT thresholds scaled to the scene's sizes: %s", scaled)
         q = setup.joint_positions(state)
         self.servo.start(q, setup.objects, setup.source, setup.destination, setup.held)
-        if self.servo.avoid(state.scene, state.objects, q) is not None:
-            log.info("collision avoidance: %d candidate pairs", self.servo.collision.pairs)
+        self.servo.avoid(state.scene, state.objects, q)
         self.interp.static = static_facts(self.task, setup)
         log.info(
             "started: task %s, theory %s, %s -> %s, n_t %s, %d %s",

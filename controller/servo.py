@@ -11,13 +11,14 @@ velocity-damper row per close pair of shapes (``controller/collision.py``).
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
-from controller.collision import CollisionScene, Proximity
+from controller.collision import CollisionScene, Proximity, warm
 from controller.config import FrameConfig, TaskConfig
 from controller.limits import (
     acceleration_bounds,
@@ -31,6 +32,8 @@ from controller.qp import FullBodyQP
 from controller.tasks import FrameTwistTask
 from controller.tasks.clearance import clearance_rows
 from controller.twist import boolean_set, eq1_twist, eq3_twist, primitive_name, tilt_direction
+
+log = logging.getLogger("kbs.controller")
 
 
 def yaw_rotation(yaw: float) -> np.ndarray:
@@ -78,31 +81,38 @@ class Servo:
         self.tasks: dict[str, list[FrameTwistTask]] = {}
         self.qdot = np.zeros(model.nv)
         self.started = False
-        #: the run's collision model (None: no avoidance)
+        #: the run's collision model (None: no avoidance, or not built yet)
         self.collision: CollisionScene | None = None
+        self._collision_args: tuple | None = None
+        if task.collision.enabled:
+            warm(model.description)
         #: object -> tool frame holding it (``start``: the sim's word, else the frame's arm)
         self.holders: dict[str, str] = {}
 
-    def avoid(self, scene: Mapping, objects: Mapping, q: np.ndarray) -> CollisionScene | None:
-        """Build the run's collision model from the first state's ``scene`` and ``objects``
-        (``State.scene``, ``State.objects``) at joint positions ``q``; None when ``[collision]``
-        is off."""
-        cfg = self.task.collision
+    def avoid(self, scene: Mapping, objects: Mapping, q: np.ndarray) -> bool:
+        """Collision avoidance for this run, from the first state's ``scene`` and ``objects``
+        (``State.scene``, ``State.objects``) at joint positions ``q``; False when
+        ``[collision]`` is off. The model is built at the next :meth:`tick` (after the first
+        facts went out: its ~0.1 s must not count as the reasoner's answer time)."""
         self.collision = None
+        self._collision_args = None
+        if not self.task.collision.enabled:
+            return False
         scene = dict(scene)
         if "held" not in scene:  # an old sim: each frame's object is held by its first arm
             scene["held"] = dict(self.holders)
-        if cfg.enabled:
-            self.collision = CollisionScene(
-                self.model.description,
-                scene,
-                dict(objects),
-                np.asarray(q, dtype=float),
-                cfg.pairs,
-                cfg.influence,
-                cfg.max_pairs,
-            )
-        return self.collision
+        self._collision_args = (scene, dict(objects), np.asarray(q, dtype=float).copy())
+        return True
+
+    def _build_collision(self) -> None:
+        """The pending :meth:`avoid`'s collision model."""
+        scene, objects, q = self._collision_args
+        self._collision_args = None
+        c = self.task.collision
+        self.collision = CollisionScene(
+            self.model.description, scene, objects, q, c.pairs, c.influence, c.max_pairs
+        )
+        log.info("collision avoidance: %d candidate pairs", self.collision.pairs)
 
     def start(
         self,
@@ -214,6 +224,8 @@ class Servo:
         )
         close: list[Proximity] = []
         ineq = None
+        if self._collision_args is not None:
+            self._build_collision()
         if self.collision is not None:
             c = self.task.collision
             close = self.collision.close_pairs(q)

@@ -73,7 +73,7 @@ def _drive(
     servo = Servo(pr2, task, DT)
     q = q0.copy()
     servo.start(q, placements, "cup", None, scene["held"])
-    assert (servo.avoid(scene, objects, q) is not None) == avoid
+    assert servo.avoid(scene, objects, q) == avoid
     probe = CollisionScene(
         pr2.description, scene, objects, q0, task.collision.pairs, influence=1.0, max_pairs=999
     )
