@@ -72,8 +72,20 @@ class SemintConfig:
     leaving_step_m: float = 0.003
     #: extended(gripper, board): moved this far along the board from its start (m), ours.
     extended_m: float = 0.01
-    #: closeToOpening(ball, src): ball centre this close to the lowest rim point (m), ours.
+    #: closeToOpening(ball, src): measured from the lowest rim point (``"corner"``) or from the
+    #: rim edges meeting there (``"rim"``, the authors' measure: their SEMINT took the ball's
+    #: distance to the pouring edge of the pot's rim, 0.05 m in their scene).
+    close_to_opening_from: str = "corner"
+    #: ... "corner": ball centre this close to the lowest rim point (m), ours.
     close_to_opening_m: float = 0.06
+    #: ... "rim": ball centre this close to the rim's edges at the pouring corner (m), ours: a
+    #: ball radius and a particle diameter, i.e. one layer of particles under the ball short of
+    #: resting on the lip.
+    close_to_rim_m: float = 0.025
+    #: ... and once it holds, until the ball is farther than this from the rim again (m), ours:
+    #: more than a particle layer above the floor (the ball lies 5.5-5.7 cm from the rim on the
+    #: floor of the 7 cm pot, 4.5-4.7 cm on one layer of particles), or the source upright.
+    close_to_rim_release_m: float = 0.045
     #: approachesOpening(ball, src): the ball's distance to the pouring corner shrank by more
     #: than this since the last cycle (m, 2 cm/s at 10 Hz) ...
     approach_step_m: float = 0.002
@@ -105,6 +117,11 @@ class SemintConfig:
     contact_m: float = 0.02
     #: movesTowards(cubes, bowl): mean distance shrank by more than this per cycle (m), ours.
     moves_towards_m: float = 0.001
+
+    def __post_init__(self) -> None:
+        if self.close_to_opening_from not in ("corner", "rim"):
+            got = self.close_to_opening_from
+            raise ValueError(f"close_to_opening_from must be 'corner' or 'rim', not {got!r}")
 
     def with_overrides(self, values: dict[str, Any]) -> SemintConfig:
         """A copy with some thresholds replaced; unknown names are an error."""

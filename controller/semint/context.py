@@ -29,6 +29,8 @@ class Memory:
     ball_distance: float | None = None
     ball_time: float | None = None
     ball_approaching: bool = False
+    #: Whether closeToOpening held last cycle (its hysteresis, measured from the rim).
+    ball_close: bool = False
     #: Whether atRimLevel held last cycle (its hysteresis).
     ball_at_rim: bool = False
     #: Whether ballLeads held last cycle (held until upright).

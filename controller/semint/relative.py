@@ -34,6 +34,10 @@ RELATIVE: dict[str, str] = {
     "approach_within_m": "source_opening",
     # the ball up at the rim's level: about its own radius below the opening's plane
     "at_rim_m": "ball_radius",
+    # the ball near the rim's edges: its own radius and a particle diameter from them
+    "close_to_rim_m": "ball_radius",
+    # ... and away from them again: down near the floor, whose depth is the pot's
+    "close_to_rim_release_m": "source_depth",
     # ... and down again: deeper than it lies on the pile, less than on the floor (pot depth)
     "at_rim_release_m": "source_depth",
 }

@@ -18,13 +18,56 @@ from controller.semint.opening import lowest_rim_point
 from controller.semint.tilt import tilt_deg
 
 
-def close_to_opening(ctx: Context) -> list[Fact]:
-    """closeToOpening(ball,src); value: distance ball -> pouring edge (m); none without ball."""
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance from the point p to the segment a-b."""
+    ab = b - a
+    t = float(np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0)) if ab @ ab > 0 else 0.0
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def rim_distance(ctx: Context, point: np.ndarray) -> float:
+    """Distance from a point to the rim where the source pours: the two rim edges meeting at its
+    lowest corner (a source with edges), else its lowest rim point.
+
+    The authors' SEMINT measured the retained ball's distance to the pouring edge, one edge of
+    the rim in the pot's frame; which of the two edges at the pouring corner is the pouring one
+    depends on how the pot is tilted and turned, so both count, whichever is nearer.
+    """
     s = ctx.scene
+    corner = lowest_rim_point(ctx)
+    if not s.has_edges:
+        return float(np.linalg.norm(np.asarray(point) - corner))
+    p, c = s.source.to_local(np.array([point, corner]))
+    hz = s.source.half[2]
+    along_x = np.array([-c[0], c[1], hz])  # the rim edge from the corner along the source's x
+    along_y = np.array([c[0], -c[1], hz])  # ... and along its y
+    return min(_segment_distance(p, c, along_x), _segment_distance(p, c, along_y))
+
+
+def close_to_opening(ctx: Context) -> list[Fact]:
+    """closeToOpening(ball,src); value: the measured distance (m); none without a ball.
+
+    ``close_to_opening_from = "corner"``: the ball's centre within ``close_to_opening_m`` of the
+    lowest rim point (the pouring corner); ``"rim"``: within ``close_to_rim_m`` of the rim
+    edges at that corner (:func:`rim_distance`, the authors' measure), which a ball lying deep
+    in the pot, on the floor or on the pile, is never close to, at any tilt. Measured from the
+    rim it has hysteresis: once it holds it keeps holding until the ball is farther than
+    ``close_to_rim_release_m`` from the rim again (it has moved away from the rim: rolled off
+    the pile it rode up on, down to the floor) or the source is upright (``upright_deg``), so
+    that a tilt-back for it ends there at the latest.
+    """
+    s, cfg = ctx.scene, ctx.config
     if s.ball is None or s.ball_pos is None:
         return []
-    d = float(np.linalg.norm(np.asarray(s.ball_pos) - lowest_rim_point(ctx)))
-    return [Fact("closeToOpening", (s.ball, ctx.src), d <= ctx.config.close_to_opening_m, d)]
+    ball = np.asarray(s.ball_pos, dtype=float)
+    if cfg.close_to_opening_from == "rim":
+        d = rim_distance(ctx, ball)
+        held = ctx.memory.ball_close and d < cfg.close_to_rim_release_m
+        holds = d <= cfg.close_to_rim_m or (held and tilt_deg(ctx) > cfg.upright_deg)
+        ctx.memory.ball_close = holds
+        return [Fact("closeToOpening", (s.ball, ctx.src), holds, d)]
+    d = float(np.linalg.norm(ball - lowest_rim_point(ctx)))
+    return [Fact("closeToOpening", (s.ball, ctx.src), d <= cfg.close_to_opening_m, d)]
 
 
 def approaches_opening(ctx: Context) -> list[Fact]:

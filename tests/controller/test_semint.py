@@ -216,6 +216,76 @@ def test_close_to_opening_of_the_pouring_edge():
     assert "-closeToOpening(ball,pot)" in interp.step(far_ball).literals
 
 
+def test_close_to_opening_from_the_rim_measures_to_the_rim_edges_at_the_pouring_corner():
+    # the 12 x 18 cm pot tilted 60 degrees about its x axis, a little about its y axis so that
+    # one corner of the low end is the lowest rim point
+    R = rot_x(np.radians(60)) @ pin.utils.rotate("y", np.radians(5))
+    src = Box("pot", np.array([0, 0, 0.3]), R, np.array([0.06, 0.09, 0.045]))
+    rim = src.rim(1.0, corners=True)
+    cx, cy, cz = src.to_local(rim[np.argmin(rim[:, 2])][None])[0]
+    assert cy == pytest.approx(-0.09) and cz == pytest.approx(0.045)
+    sx = np.sign(cx)  # the corner's side of x; inward is -sx in x and +y in y
+    by_rim = Interpreter(SemintConfig(close_to_opening_from="rim"), always=["closeToOpening"])
+    by_corner = Interpreter(SemintConfig(close_to_opening_m=0.04), always=["closeToOpening"])
+
+    def at(interp, along_x, in_y, depth, has_edges=True):
+        local = np.array([cx - sx * along_x, cy + in_y, cz - depth])
+        sc = scene(source=src, ball="ball", ball_pos=src.pos + R @ local, has_edges=has_edges)
+        return interp.step(sc).literals
+
+    # on the pile in the corner's valley, against the low end wall, 2.5 cm below the rim: the
+    # corner's 4 cm holds (3.9 cm), the rim's edge is 2.9 cm away, and it cannot leave
+    assert at(by_corner, 0.025, 0.015, 0.025)["closeToOpening(ball,pot)"] == pytest.approx(
+        np.sqrt(0.025**2 + 0.015**2 + 0.025**2)
+    )
+    assert at(by_rim, 0.025, 0.015, 0.025)["-closeToOpening(ball,pot)"] == pytest.approx(
+        np.hypot(0.015, 0.025)
+    )
+    # up at the lip half-way along the low edge, 1.2 cm below the rim: close to the rim, though
+    # 6 cm from the corner
+    assert "-closeToOpening(ball,pot)" in at(by_corner, 0.06, 0.015, 0.012)
+    assert at(by_rim, 0.06, 0.015, 0.012)["closeToOpening(ball,pot)"] == pytest.approx(
+        np.hypot(0.015, 0.012)
+    )
+    # at the other rim edge through the corner (along y), 1 cm below it: close
+    lits = at(by_rim, 0.015, 0.05, 0.01)
+    assert lits["closeToOpening(ball,pot)"] == pytest.approx(np.hypot(0.015, 0.01))
+    # deep on the floor under the middle of the low edge: far from either edge
+    assert "-closeToOpening(ball,pot)" in at(by_rim, 0.06, 0.015, 0.075)
+    # a source without edges: the distance to its lowest rim point, as "corner" measures it
+    pt = src.rim(1.0)[np.argmin(src.rim(1.0)[:, 2])]
+    sc = scene(source=src, ball="ball", ball_pos=pt + np.array([0.0, 0.0, -0.02]))
+    assert by_rim.step(sc).literals["closeToOpening(ball,pot)"] == pytest.approx(0.02)
+    with pytest.raises(ValueError, match="close_to_opening_from"):
+        SemintConfig(close_to_opening_from="edge")
+
+
+def test_close_to_opening_from_the_rim_holds_until_the_ball_is_away_from_it_or_upright():
+    by_rim = Interpreter(SemintConfig(close_to_opening_from="rim"), always=["closeToOpening"])
+
+    def at(tilt_deg, depth, t):
+        R = rot_x(np.radians(tilt_deg)) @ pin.utils.rotate("y", np.radians(5))
+        src = Box("pot", np.array([0, 0, 0.3]), R, np.array([0.06, 0.09, 0.045]))
+        rim = src.rim(1.0, corners=True)
+        cx, cy, cz = src.to_local(rim[np.argmin(rim[:, 2])][None])[0]
+        local = np.array([cx - np.sign(cx) * 0.03, cy + 0.015, cz - depth])  # at the low wall
+        sc = scene(source=src, ball="ball", ball_pos=src.pos + R @ local, has_edges=True, t=t)
+        return by_rim.step(sc).literals
+
+    assert "-closeToOpening(ball,pot)" in at(60, 0.025, 0.0)  # on the pile: 2.9 cm from the rim
+    assert "closeToOpening(ball,pot)" in at(73, 0.018, 0.1)  # lifted by the flow: 2.3 cm
+    # tilting back: it holds while the ball is still on the pile (3.0, 4.2 cm from the rim) ...
+    assert "closeToOpening(ball,pot)" in at(50, 0.026, 0.2)
+    assert at(30, 0.039, 0.3)["closeToOpening(ball,pot)"] == pytest.approx(np.hypot(0.015, 0.039))
+    # ... and lets go once it is down near the floor (4.8 cm) ...
+    assert "-closeToOpening(ball,pot)" in at(25, 0.045, 0.4)
+    assert "-closeToOpening(ball,pot)" in at(30, 0.039, 0.5)  # and stays off until close again
+    # ... or once the pot is upright, wherever the ball is
+    assert "closeToOpening(ball,pot)" in at(73, 0.018, 0.6)
+    assert "closeToOpening(ball,pot)" in at(20, 0.03, 0.7)
+    assert "-closeToOpening(ball,pot)" in at(8, 0.03, 0.8)
+
+
 def test_corner_alignment_sign():
     tilted = pin.utils.rotate("z", np.radians(45)) @ rot_x(np.radians(40))
     src = Box("pot", np.array([0, 0, 0.3]), tilted, np.array([0.1, 0.1, 0.05]))
