@@ -135,6 +135,23 @@ class Conclusions:
     )
 
 
+def superiority_index(heads: list[int], sup_pairs: list[tuple[int, int]]) -> tuple[list, list]:
+    """``sup_over[r]``: the rules s with r > s; ``sup_under[s]``: the rules r with r > s. Only
+    pairs with complementary heads count (s attacks head(r)'s complement); ``()`` where none."""
+    sup_over: list = [()] * len(heads)
+    sup_under: list = [()] * len(heads)
+    for w, lo in sup_pairs:
+        if heads[w] != heads[lo] ^ 1:
+            continue
+        if sup_over[w] == ():
+            sup_over[w] = []
+        sup_over[w].append(lo)
+        if sup_under[lo] == ():
+            sup_under[lo] = []
+        sup_under[lo].append(w)
+    return sup_over, sup_under
+
+
 def infer(
     n_lits: int,
     heads: list[int],
@@ -165,17 +182,7 @@ def infer(
                 occ[a] = [r]
             else:
                 x.append(r)
-    sup_over: list = [()] * n_rules  # r -> rules s with r > s (s attacks head(r)'s complement)
-    sup_under: list = [()] * n_rules  # s -> rules r with r > s
-    for w, lo in sup_pairs:
-        if heads[w] != heads[lo] ^ 1:
-            continue
-        if sup_over[w] == ():
-            sup_over[w] = []
-        sup_over[w].append(lo)
-        if sup_under[lo] == ():
-            sup_under[lo] = []
-        sup_under[lo].append(w)
+    sup_over, sup_under = superiority_index(heads, sup_pairs)
     n_body = [len(b) for b in bodies]
 
     # ---- definite part -----------------------------------------------------------------------

@@ -86,20 +86,8 @@ class NativeConclusions(Conclusions):
         return self._sup_under
 
     def _build_sup(self) -> None:
-        """``sup_over``/``sup_under`` as engine.py builds them (pairs of complementary heads)."""
-        heads = self.heads
-        over: list = [()] * len(heads)
-        under: list = [()] * len(heads)
-        for w, lo in self._pairs:
-            if heads[w] != heads[lo] ^ 1:
-                continue
-            if over[w] == ():
-                over[w] = []
-            over[w].append(lo)
-            if under[lo] == ():
-                under[lo] = []
-            under[lo].append(w)
-        self._sup_over, self._sup_under = over, under
+        """``sup_over``/``sup_under`` as engine.py builds them."""
+        self._sup_over, self._sup_under = engine.superiority_index(self.heads, self._pairs)
 
 
 def infer(
