@@ -14,7 +14,8 @@ belongs to one group:
     containers            the containers not held (the destination)
 
 and ``[collision].pairs`` in the task config lists which groups are checked against which (a
-hand never against the object it holds). :meth:`CollisionScene.close_pairs` runs, per tick:
+hand never against the object it holds; ``[collision].exclude`` drops pairs of links by name,
+e.g. two hands holding one pot). :meth:`CollisionScene.close_pairs` runs, per tick:
 
 1. ``mj_kinematics`` at the tick's joint positions (the same tree as pinocchio's: one URDF);
 2. the broad phase, for every candidate pair of geoms at once, a lower bound of their distance
@@ -48,6 +49,8 @@ from robots import RobotSpec
 GROUPS = ("right_arm", "left_arm", "body", "held", "statics", "containers")
 #: Groups whose shapes move with the robot (the ``a`` side of a pair).
 ROBOT_GROUPS = ("right_arm", "left_arm", "body", "held")
+#: How much nearer than its start distance a pair that starts inside d_s may come (m).
+START_MARGIN = 0.005
 #: MuJoCo's URDF import puts collision geoms in group 0 and visuals in group 1.
 _COLLISION_GROUP = 0
 
@@ -71,6 +74,9 @@ class Proximity:
     group_b: str = ""
     #: world height of the top of the b shape (a scene box or cylinder; its bounding box's)
     top_b: float = float("nan")
+    #: the distance this pair keeps: d_s, or less for a pair that starts nearer than d_s (nan:
+    #: the rows' own d_s)
+    safety: float = float("nan")
 
 
 #: The robot's collision-only MjSpec and its compiled model, per processed URDF: parsing, taking
@@ -124,6 +130,16 @@ def _held_shape(c: dict[str, Any]) -> tuple[str, list[float], float]:
     return "box", [float(c["half_x"]) + wall, float(c["half_y"]) + wall, h / 2], h / 2
 
 
+def _excluded(a: str, b: str, exclude: tuple[tuple[str, str], ...]) -> bool:
+    """Whether the body pair (a, b) matches an ``exclude`` pair of link-name globs, either way."""
+    from fnmatch import fnmatchcase
+
+    return any(
+        (fnmatchcase(a, x) and fnmatchcase(b, y)) or (fnmatchcase(a, y) and fnmatchcase(b, x))
+        for x, y in exclude
+    )
+
+
 class CollisionScene:
     """The controller's collision model of the robot and one run's scene (see module doc)."""
 
@@ -136,6 +152,8 @@ class CollisionScene:
         pairs: tuple[tuple[str, str], ...],
         influence: float,
         max_pairs: int,
+        exclude: tuple[tuple[str, str], ...] = (),
+        safety: float = 0.0,
     ) -> None:
         import mujoco
 
@@ -240,6 +258,8 @@ class CollisionScene:
                     continue  # robot-robot pairs once
                 if m.geom_bodyid[a] == m.geom_bodyid[b]:
                     continue
+                if _excluded(self.body_name[a], self.body_name[b], exclude):
+                    continue
                 # a held object is never checked against the arm holding it
                 for x, y in ((a, b), (b, a)):
                     side = held_side.get(self.geom_name[x])
@@ -261,14 +281,22 @@ class CollisionScene:
         self._fromto = np.zeros(6)
         #: pairs the narrow phase measured in the last call (for the benchmark)
         self.checked = 0
+        #: each candidate's safety distance: ``safety`` (d_s), or its distance at q0 less
+        #: START_MARGIN for a pair that starts nearer (a grasp's fingers, a start pose by a
+        #: table): its damper keeps it from closing further instead of tearing the start apart
+        self.safety = np.full(len(self.candidates), float(safety))
+        if safety > 0:
+            for dist, i, _ in self._measure(q0, float(safety)):
+                self.safety[i] = min(float(safety), dist - START_MARGIN)
 
     @property
     def pairs(self) -> int:
         """Candidate pairs the broad phase looks at each tick."""
         return len(self.candidates)
 
-    def close_pairs(self, q: np.ndarray) -> list[Proximity]:
-        """The closest pairs (at most ``max_pairs``) nearer than the influence distance."""
+    def _measure(self, q: np.ndarray, reach: float) -> list[tuple[float, int, np.ndarray]]:
+        """(signed distance, candidate index, MuJoCo's fromto) of the candidate pairs nearer
+        than ``reach`` at ``q``, nearest first: the broad phase, then ``mj_geomDistance``."""
         import mujoco
 
         m, d = self.model, self.data
@@ -288,15 +316,22 @@ class CollisionScene:
         r = ~s
         gap[r] = np.linalg.norm(centre[a[r]] - centre[b[r]], axis=1)
         gap[r] -= self._aabb_r[a[r]] + self._aabb_r[b[r]]
-        near = np.flatnonzero(gap < self.influence)
+        near = np.flatnonzero(gap < reach)
         self.checked = len(near)
         found: list[tuple[float, int, np.ndarray]] = []
         for i in near:
             ga, gb = int(a[i]), int(b[i])
-            dist = mujoco.mj_geomDistance(m, d, ga, gb, self.influence, self._fromto)
-            if dist < self.influence:
+            dist = mujoco.mj_geomDistance(m, d, ga, gb, reach, self._fromto)
+            if dist < reach:
                 found.append((float(dist), int(i), self._fromto.copy()))
         found.sort(key=lambda f: (f[0], f[1]))
+        return found
+
+    def close_pairs(self, q: np.ndarray) -> list[Proximity]:
+        """The closest pairs (at most ``max_pairs``) nearer than the influence distance."""
+        found = self._measure(q, self.influence)
+        a, b = self.candidates[:, 0], self.candidates[:, 1]
+        d = self.data
         out = []
         for dist, i, ft in found[: self.max_pairs]:
             ga, gb = int(a[i]), int(b[i])
@@ -323,6 +358,7 @@ class CollisionScene:
                     group_a=self.group[ga],
                     group_b=self.group[gb],
                     top_b=top,
+                    safety=float(self.safety[i]),
                 )
             )
         return out

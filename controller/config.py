@@ -104,6 +104,9 @@ class Avoidance:
         ("body", "statics"),
         ("held", "statics"),
     )
+    #: body pairs never checked, as glob patterns of link names (``fnmatch``): two hands holding
+    #: one rigid object keep their relative pose by the grasp, not by a damper (drain.toml)
+    exclude: tuple[tuple[str, str], ...] = ()
 
 
 def _avoidance(raw: dict[str, Any], name: str) -> Avoidance:
@@ -141,6 +144,14 @@ def _avoidance(raw: dict[str, Any], name: str) -> Avoidance:
                     "with a robot group"
                 )
         kw["pairs"] = pairs
+    if "exclude" in raw:
+        exclude = tuple(tuple(p) for p in raw["exclude"])
+        for p in exclude:
+            if len(p) != 2 or not all(isinstance(x, str) and x for x in p):
+                raise ValueError(
+                    f"task {name!r}, [collision].exclude: {list(p)} is not two link name patterns"
+                )
+        kw["exclude"] = exclude
     a = Avoidance(**kw)
     if not 0.0 <= a.safety < a.influence:
         raise ValueError(f"task {name!r}, [collision]: need 0 <= safety < influence")

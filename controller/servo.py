@@ -110,7 +110,15 @@ class Servo:
         self._collision_args = None
         c = self.task.collision
         self.collision = CollisionScene(
-            self.model.description, scene, objects, q, c.pairs, c.influence, c.max_pairs
+            self.model.description,
+            scene,
+            objects,
+            q,
+            c.pairs,
+            c.influence,
+            c.max_pairs,
+            c.exclude,
+            c.safety,
         )
         log.info("collision avoidance: %d candidate pairs", self.collision.pairs)
 

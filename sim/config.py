@@ -184,6 +184,9 @@ class DrainConfig:
     clearance: float = bounded(0.08, 0.02, 0.20, unit="m")
     #: the table (and the pot's start height with it) this much higher than the default (m)
     table_offset: float = bounded(0.0, -0.15, 0.15, unit="m")
+    #: the PR2's torso lift at the start (m): at the other scenes' 0.1 its shoulders hang 1.2 cm
+    #: over the table's board, at 0.25 they clear it by 5.5 cm and the upper arms the bowl by 5
+    torso: float = bounded(0.25, 0.0, 0.31, unit="m")
     goal: int = bounded(70, 1, 400)
 
 

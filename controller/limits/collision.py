@@ -6,7 +6,8 @@ as Giskard does): for each close pair of :class:`controller.collision.Proximity`
 with d the signed distance, d_s the safety distance, d_i the influence distance and xi the
 approach speed allowed at d_i (m/s). The distance may shrink no faster than in proportion to
 its margin above d_s, so it tends to d_s and does not cross it (a pair already nearer than d_s
-must move apart). With n the unit normal from p_b to p_a,
+must move apart; a pair that starts nearer than d_s keeps its start distance less 5 mm, its
+``Proximity.safety``). With n the unit normal from p_b to p_a,
 
     d_dot = n^T (J_a(p_a) - J_b(p_b)) qdot
 
@@ -18,6 +19,7 @@ weights: the QP stays feasible when the limits leave no room, and the task yield
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -67,5 +69,6 @@ def collision_rows(
         if p.body_b is not None:
             J = J - point_rows(p.body_b, p.p_b)
         C[k] = p.n @ J
-        lower[k] = -speed * (p.d - safety) / (influence - safety)
+        d_s = safety if math.isnan(p.safety) else p.safety
+        lower[k] = -speed * (p.d - d_s) / (influence - d_s)
     return InequalityRows(C=C, lower=lower, slack_weight=np.full(len(pairs), slack_weight))

@@ -206,12 +206,15 @@ POSE_VERSION = 2
 def arm_pose(
     robot: RobotSpec,
     targets: dict[str, tuple[np.ndarray, np.ndarray]],
+    torso: float | None = None,
 ) -> np.ndarray:
     """Start configuration for arm ``targets`` (see :func:`_solve_arm_pose`), cached on disk.
 
-    The IK is deterministic, so its result is stored under the robot cache directory, keyed by
-    the processed URDF, the targets and ``POSE_VERSION``; scene builds then skip it.
+    ``torso``: the torso lift at the start (default ``TORSO_START``). The IK is deterministic,
+    so its result is stored under the robot cache directory, keyed by the processed URDF, the
+    torso, the targets and ``POSE_VERSION``; scene builds then skip it.
     """
+    torso = TORSO_START[robot.name] if torso is None else float(torso)
     import hashlib
     import json
 
@@ -221,7 +224,7 @@ def arm_pose(
         [
             POSE_VERSION,
             robot.urdf_path.name,
-            TORSO_START[robot.name],
+            torso,
             {
                 k: [np.round(p, 9).tolist(), np.round(r, 9).tolist()]
                 for k, (p, r) in sorted(targets.items())
@@ -236,7 +239,7 @@ def arm_pose(
                 return q
         except (ValueError, KeyError):
             pass
-    q = _solve_arm_pose(robot, targets)
+    q = _solve_arm_pose(robot, targets, torso)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".tmp{os.getpid()}")
@@ -250,9 +253,10 @@ def arm_pose(
 def _solve_arm_pose(
     robot: RobotSpec,
     targets: dict[str, tuple[np.ndarray, np.ndarray]],
+    torso: float,
 ) -> np.ndarray:
-    """Controlled configuration with the base at the origin, torso at its start height, and each
-    arm's tool frame at ``targets[side] = (position, rotation)`` in the base frame.
+    """Controlled configuration with the base at the origin, the torso lifted by ``torso``, and
+    each arm's tool frame at ``targets[side] = (position, rotation)`` in the base frame.
 
     Every seed is tried; among the solutions within 0.1 mm / 0.1 mrad the one farthest from the
     joint limits is kept. Raises RuntimeError when a target is not reached within 1 mm / 1 mrad.
@@ -264,7 +268,7 @@ def _solve_arm_pose(
     adr = {j: m.jnt_qposadr[m.joint(j).id] for j in robot.controlled_joints}
     q = np.zeros(m.nq)
     for t in robot.torso_joints:
-        q[adr[t]] = TORSO_START[robot.name]
+        q[adr[t]] = torso
     for side, (pos, rot) in targets.items():
         arm = list(robot.arm_joints[side])
         found: list[tuple[float, float, np.ndarray]] = []  # (error, -margin, qpos)

@@ -39,7 +39,7 @@ def build(robot: RobotSpec, cfg: DrainConfig, physics: PhysicsConfig) -> World:
         "right": (np.array([cx, cy - grip_y, cz]), np.eye(3)),
         "left": (np.array([cx, cy + grip_y, cz]), np.eye(3)),
     }
-    q_arm = common.arm_pose(robot, targets)
+    q_arm = common.arm_pose(robot, targets, cfg.torso)
     tool = robot.tool_frames["right"]
     tool_pos, _ = common.tool_in_base(robot, q_arm, tool)
 

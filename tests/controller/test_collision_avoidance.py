@@ -1,8 +1,9 @@
 """Collision avoidance in the QP (issue 20): the gripper driven straight into the table and into
 an obstacle stops at the safety distance with avoidance on, and goes through with it off.
 
-The scene is what a sim's first state would describe: the cup held in the right gripper, a
-table board 5 cm under the cup's bottom, a 4 cm bottle in front of the cup (the ``between``
+The scene is what a sim's first state would describe: the PR2 in the pouring scene's start pose
+(the gripper level, the arm behind it), the cup held in the right gripper, a table board 5 cm
+under the cup's bottom, a 4 cm bottle in front of the cup (the ``between``
 obstacle's size); distances are measured afterwards with an independent collision model of all
 pairs (``CollisionScene`` with a 1 m influence), not with the QP's own rows.
 """
@@ -20,6 +21,22 @@ from controller.config import load_task
 from controller.servo import Servo
 
 DT = 0.02
+
+
+@pytest.fixture(scope="module")
+def start_q(pr2) -> np.ndarray:
+    """The pouring scene's start pose in the controller's joint order: no robot shape starts
+    within the safety distance of this file's table or bottle."""
+    from robots import robot_spec
+    from sim.scenes.common import arm_pose
+    from sim.scenes.pour import TOOL_START
+
+    spec = robot_spec("pr2")
+    q = arm_pose(spec, {"right": (np.array(TOOL_START["pr2"]), np.eye(3))})
+    order = list(spec.controlled_joints)
+    return np.array([q[order.index(n)] for n in pr2.joint_names])
+
+
 CUP = {"kind": "cup", "radius": 0.035, "sides": 8, "height": 0.16, "rim_height": 0.16,
        "wall": 0.0088}  # fmt: skip
 
@@ -32,7 +49,7 @@ def _pose(T: pin.SE3) -> dict:
 def _scene(pr2, q, obstacle: bool, below: float = 0.05) -> tuple[dict, dict, dict]:
     """State.scene and State.objects of the test world, and the objects as placements: the
     table ``below`` the cup's bottom (a narrow one, from 12 cm behind the cup's axis to 42 cm
-    ahead, 24 cm wide: the holding pose's other arm and forearm are clear of it), the bottle
+    ahead, 24 cm wide: the start pose's arms are clear of it), the bottle
     (25 cm) 20 cm ahead of the cup's axis."""
     pr2.update(q)
     tool = pr2.placement(pr2.tool_frames["right"])
@@ -99,22 +116,22 @@ def _drive(
     [("moveDown(cup)", False), ("moveForward(cup)", True)],
     ids=["into the table", "into the obstacle"],
 )
-def test_qp_stops_at_the_safety_distance(pr2, hold_q, primitive, obstacle):
+def test_qp_stops_at_the_safety_distance(pr2, start_q, primitive, obstacle):
     d_s = load_task("pour").collision.safety
     # 8 s at alpha = 2 cm/s: 16 cm of travel towards a shape 5 cm (table) / 12 cm (bottle) away
-    q0 = hold_q(pr2)
+    q0 = start_q
     on, _, _ = _drive(pr2, q0, primitive, avoid=True, obstacle=obstacle, ticks=400)
     off, _, _ = _drive(pr2, q0, primitive, avoid=False, obstacle=obstacle, ticks=400)
     assert d_s - 0.002 <= on <= d_s + 0.01, on  # held at the safety distance
     assert off < 0.0, off  # without avoidance the cup goes into it
 
 
-def test_a_held_cup_pressed_against_a_low_bottle_rises_over_it(pr2, hold_q):
+def test_a_held_cup_pressed_against_a_low_bottle_rises_over_it(pr2, start_q):
     """The ``between`` case: the cup's bottom 20 cm above the table, the bottle 25 cm tall on its
     path. The dampers alone would hold it still against the bottle; the clearance row lifts it
     over (``controller/tasks/clearance.py``), never nearer than the safety distance."""
     d_s = load_task("pour").collision.safety
-    q0 = hold_q(pr2)
+    q0 = start_q
     pr2.update(q0)
     x0 = pr2.placement(pr2.tool_frames["right"]).translation[0]
     _, worst, q = _drive(
@@ -124,3 +141,49 @@ def test_a_held_cup_pressed_against_a_low_bottle_rises_over_it(pr2, hold_q):
     x = pr2.placement(pr2.tool_frames["right"]).translation[0]
     assert x - x0 > 0.30, x - x0  # past the bottle (its axis 20 cm ahead, 4 cm wide)
     assert worst >= d_s - 0.003, worst
+
+
+def test_excluded_link_pairs_are_never_candidates(pr2, start_q):
+    """``[collision].exclude`` drops pairs of links by name globs, either way round, and leaves
+    every other arm-arm pair."""
+    scene, objects, _ = _scene(pr2, start_q, obstacle=False)
+    pairs = (("right_arm", "left_arm"),)
+
+    def names(exclude):
+        cs = CollisionScene(pr2.description, scene, objects, start_q, pairs, 0.1, 16, exclude)
+        return {(cs.body_name[a], cs.body_name[b]) for a, b in cs.candidates}
+
+    every = names(())
+    kept = names((("l_gripper_*", "r_gripper_*"),))
+    hands = {p for p in every if {p[0][:10], p[1][:10]} == {"l_gripper_", "r_gripper_"}}
+    assert hands and every - kept == hands
+    assert names((("r_gripper_*", "l_gripper_*"),)) == kept
+
+
+def test_exclude_must_name_pairs_of_links():
+    from controller.config import _avoidance
+
+    assert _avoidance({"exclude": [["l_*", "r_*"]]}, "t").exclude == (("l_*", "r_*"),)
+    with pytest.raises(ValueError, match=r"\[collision\]\.exclude"):
+        _avoidance({"exclude": [["l_*"]]}, "t")
+
+
+def test_a_pair_that_starts_inside_the_safety_distance_keeps_its_start_distance(pr2, start_q):
+    """A start pose nearer than d_s (here the cup's bottom 1.5 cm over the table; in draining,
+    the two hands' fingers on the pot): that pair's damper keeps the start distance less
+    START_MARGIN, so the QP neither tears the start pose apart nor lets the pair close further."""
+    from controller.collision import START_MARGIN
+
+    d_s = load_task("pour").collision.safety
+    held = (("held", "statics"),)
+    scene, objects, _ = _scene(pr2, start_q, obstacle=False, below=0.015)
+    cs = CollisionScene(pr2.description, scene, objects, start_q, held, 0.1, 16, (), d_s)
+    (near,) = [p for p in cs.close_pairs(start_q) if p.name_a == "held:cup"]
+    assert near.d == pytest.approx(0.015, abs=1e-4)
+    assert near.safety == pytest.approx(near.d - START_MARGIN)
+    scene, objects, _ = _scene(pr2, start_q, obstacle=False)
+    far = CollisionScene(pr2.description, scene, objects, start_q, held, 0.1, 16, (), d_s)
+    assert np.all(far.safety == d_s)
+    # driven down for 4 s at 2 cm/s: held at the start distance less the margin, not lifted
+    end, _, _ = _drive(pr2, start_q, "moveDown(cup)", True, False, 200, below=0.015)
+    assert 0.015 - START_MARGIN - 0.002 <= end <= 0.015, end
