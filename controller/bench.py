@@ -22,8 +22,6 @@ import time
 
 import numpy as np
 
-from robots.poses import pose_vector
-
 #: Primitive sets cycled through, each held for ``HOLD_TICKS`` ticks.
 SEQUENCE: tuple[tuple[str, ...], ...] = (
     ("moveLeft(cup)",),
@@ -89,8 +87,19 @@ def _scene(cup_w, bowl_pos: np.ndarray, frame: str) -> tuple[dict, dict]:
 
 
 def _hold_pose(model) -> np.ndarray:
-    """Arms bent in front of the robot, clear of their limits."""
-    return pose_vector(model.joint_names)
+    """The pouring scene's start pose (the gripper level, the arm behind it), in the model's
+    joint order: with a held cup and a table under it, no robot shape starts inside the safety
+    distance. (``robots.poses.HOLD`` brings the PR2's forearm up through that table from below;
+    the dampers keep a pair that starts that near at its start distance, so every tick would
+    measure 16 close pairs that no real start pose has.)"""
+    from robots import robot_spec
+    from sim.scenes.common import arm_pose
+    from sim.scenes.pour import TOOL_START
+
+    spec = robot_spec(model.description.name)
+    q = arm_pose(spec, {"right": (np.array(TOOL_START[spec.name]), np.eye(3))})
+    order = list(spec.controlled_joints)
+    return np.array([q[order.index(n)] for n in model.joint_names])
 
 
 def run_bench(args: argparse.Namespace) -> dict:
