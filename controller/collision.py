@@ -13,9 +13,11 @@ belongs to one group:
     statics               the fixed boxes and cylinders of the scene
     containers            the containers not held (the destination)
 
-and ``[collision].pairs`` in the task config lists which groups are checked against which (a
-hand never against the object it holds; ``[collision].exclude`` drops pairs of links by name,
-e.g. two hands holding one pot). :meth:`CollisionScene.close_pairs` runs, per tick:
+and ``[collision].pairs`` in the task config lists which groups are checked against which, each
+with the task's d_s and d_i or its own (``[a, b, d_s, d_i]``: the hand holding the source nears
+the destination's rim when it pours); a hand is never checked against the object it holds, and
+``[collision].exclude`` drops pairs of links by name.
+:meth:`CollisionScene.close_pairs` runs, per tick:
 
 1. ``mj_kinematics`` at the tick's joint positions (the same tree as pinocchio's: one URDF);
 2. the broad phase, for every candidate pair of geoms at once, a lower bound of their distance
@@ -77,6 +79,8 @@ class Proximity:
     #: the distance this pair keeps: d_s, or less for a pair that starts nearer than d_s (nan:
     #: the rows' own d_s)
     safety: float = float("nan")
+    #: the distance from which this pair's damper acts: d_i, or the pair's own (``pairs``)
+    influence: float = float("nan")
 
 
 #: The robot's collision-only MjSpec and its compiled model, per processed URDF: parsing, taking
@@ -149,7 +153,7 @@ class CollisionScene:
         scene: dict[str, Any],
         objects: dict[str, dict[str, list[float]]],
         q0: np.ndarray,
-        pairs: tuple[tuple[str, str], ...],
+        pairs: tuple[tuple[Any, ...], ...],
         influence: float,
         max_pairs: int,
         exclude: tuple[tuple[str, str], ...] = (),
@@ -247,7 +251,12 @@ class CollisionScene:
         hands = {f: side for side, f in spec.tool_frames.items()}
         held_side = {f"held:{o}": hands.get(f) for o, f in held.items()}
         cand: list[tuple[int, int]] = []
-        wanted = {tuple(p) for p in pairs} | {tuple(reversed(p)) for p in pairs}
+        # (group, group) -> the pair's own (safety, influence), None for the defaults
+        wanted: dict[tuple[str, str], tuple[float, float] | None] = {}
+        for p in pairs:
+            own = (float(p[2]), float(p[3])) if len(p) == 4 else None
+            wanted[(p[0], p[1])] = wanted[(p[1], p[0])] = own
+        own_of: list[tuple[float, float] | None] = []
         for a in range(m.ngeom):
             if group[a] not in ROBOT_GROUPS:
                 continue
@@ -267,6 +276,7 @@ class CollisionScene:
                         break
                 else:
                     cand.append((a, b))
+                    own_of.append(wanted[(group[a], group[b])])
         self.candidates = np.array(cand, dtype=int).reshape(-1, 2)
         # bounding spheres around the geoms' boxes (MuJoCo's geom_aabb: centre, half sizes in
         # the geom frame), and the half sizes of the scene's boxes (a cylinder's box: r, r, h)
@@ -284,10 +294,12 @@ class CollisionScene:
         #: each candidate's safety distance: ``safety`` (d_s), or its distance at q0 less
         #: START_MARGIN for a pair that starts nearer (a grasp's fingers, a start pose by a
         #: table): its damper keeps it from closing further instead of tearing the start apart
-        self.safety = np.full(len(self.candidates), float(safety))
-        if safety > 0:
-            for dist, i, _ in self._measure(q0, float(safety)):
-                self.safety[i] = min(float(safety), dist - START_MARGIN)
+        self.safety = np.array([float(safety) if o is None else o[0] for o in own_of])
+        #: each candidate's influence distance: ``influence``, or its pair's own (``pairs``)
+        self.reach = np.array([self.influence if o is None else o[1] for o in own_of])
+        if len(own_of) and self.safety.max() > 0:
+            for dist, i, _ in self._measure(q0, float(self.safety.max())):
+                self.safety[i] = min(self.safety[i], dist - START_MARGIN)
 
     @property
     def pairs(self) -> int:
@@ -329,7 +341,7 @@ class CollisionScene:
 
     def close_pairs(self, q: np.ndarray) -> list[Proximity]:
         """The closest pairs (at most ``max_pairs``) nearer than the influence distance."""
-        found = self._measure(q, self.influence)
+        found = [f for f in self._measure(q, self.influence) if f[0] < self.reach[f[1]]]
         a, b = self.candidates[:, 0], self.candidates[:, 1]
         d = self.data
         out = []
@@ -359,6 +371,7 @@ class CollisionScene:
                     group_b=self.group[gb],
                     top_b=top,
                     safety=float(self.safety[i]),
+                    influence=float(self.reach[i]),
                 )
             )
         return out

@@ -94,8 +94,9 @@ class Avoidance:
     lift_speed: float = 0.02
     lift_max: float = 0.10
     lift_weight: float = 1.0e5
-    #: which groups are checked against which (``controller.collision.GROUPS``)
-    pairs: tuple[tuple[str, str], ...] = (
+    #: which groups are checked against which (``controller.collision.GROUPS``), optionally
+    #: with the pair's own safety and influence distances: ``(a, b, d_s, d_i)``
+    pairs: tuple[tuple[Any, ...], ...] = (
         ("right_arm", "statics"),
         ("right_arm", "containers"),
         ("left_arm", "statics"),
@@ -138,10 +139,11 @@ def _avoidance(raw: dict[str, Any], name: str) -> Avoidance:
     if "pairs" in raw:
         pairs = tuple(tuple(p) for p in raw["pairs"])
         for p in pairs:
-            if len(p) != 2 or not set(p) <= set(GROUPS) or not set(p) & set(ROBOT_GROUPS):
+            groups = set(p[:2])
+            if len(p) not in (2, 4) or not groups <= set(GROUPS) or not groups & set(ROBOT_GROUPS):
                 raise ValueError(
                     f"task {name!r}, [collision].pairs: {list(p)} is not two of {GROUPS} "
-                    "with a robot group"
+                    "with a robot group (and optionally its own safety and influence distances)"
                 )
         kw["pairs"] = pairs
     if "exclude" in raw:
@@ -153,6 +155,12 @@ def _avoidance(raw: dict[str, Any], name: str) -> Avoidance:
                 )
         kw["exclude"] = exclude
     a = Avoidance(**kw)
+    for p in a.pairs:
+        if len(p) == 4 and not 0.0 <= float(p[2]) < float(p[3]) <= a.influence:
+            raise ValueError(
+                f"task {name!r}, [collision].pairs: {list(p)} needs 0 <= safety < influence <= "
+                f"[collision].influence ({a.influence})"
+            )
     if not 0.0 <= a.safety < a.influence:
         raise ValueError(f"task {name!r}, [collision]: need 0 <= safety < influence")
     return a

@@ -88,15 +88,31 @@ def format_suite_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -
     return head + "\n".join(lines) + "\n"
 
 
+def _collision_cells(r: dict[str, Any]) -> str:
+    """The robot-collision cells of a row (issue 20): runs with a collision / runs (and the
+    control periods in contact), the deepest penetration; blank for older records."""
+    if r.get("collisions") is None:
+        return "|  |  "
+    return (
+        f"| {r['collided_runs']} / {r['n']} ({r['collisions']:g} periods) "
+        f"| {r['max_penetration_mm']:.1f} "
+    )
+
+
 def format_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -> str:
-    """Markdown table of our rows beside the paper's (a suite's: :func:`format_suite_table`)."""
+    """Markdown table of our rows beside the paper's (a suite's: :func:`format_suite_table`);
+    rows whose runs recorded robot collisions add the collision columns."""
     if rows and "variation" in rows[0]:
         return format_suite_table(task, theory, rows)
+    coll = any(r.get("collisions") is not None for r in rows)
     head = (
         f"### {task}, theory `{theory}`\n\n"
         "| goal | friction | n | goal error (ours) | spilled (ours) | success | duration [s] "
-        "| goal error (paper) | spilled (paper) |\n"
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
+        + ("| collided runs | max penetration [mm] " if coll else "")
+        + "| goal error (paper) | spilled (paper) |\n"
+        "| --- | --- | --- | --- | --- | --- | --- | "
+        + ("--- | --- | " if coll else "")
+        + "--- | --- |\n"
     )
     lines = []
     for r in rows:
@@ -107,7 +123,9 @@ def format_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -> str:
             f"| {r['goal']:g} | {'' if r['friction'] is None else r['friction']} | {r['n']} "
             f"| {_f(r['goal_error_mean'])} ± {_f(r['goal_error_std'])} "
             f"| {_f(r['spilled_mean'])} ± {_f(r['spilled_std'])} "
-            f"| {r['success_rate'] * 100:.0f} % | {_f(r['duration_mean_s'])} | {pe} | {ps} |"
+            f"| {r['success_rate'] * 100:.0f} % | {_f(r['duration_mean_s'])} "
+            + (_collision_cells(r) if coll else "")
+            + f"| {pe} | {ps} |"
         )
     return head + "\n".join(lines) + "\n"
 

@@ -7,7 +7,8 @@ with d the signed distance, d_s the safety distance, d_i the influence distance 
 approach speed allowed at d_i (m/s). The distance may shrink no faster than in proportion to
 its margin above d_s, so it tends to d_s and does not cross it (a pair already nearer than d_s
 must move apart; a pair that starts nearer than d_s keeps its start distance less 5 mm, its
-``Proximity.safety``). With n the unit normal from p_b to p_a,
+``Proximity.safety``; a pair may have its own d_s and d_i, ``Proximity.influence``). With n the
+unit normal from p_b to p_a,
 
     d_dot = n^T (J_a(p_a) - J_b(p_b)) qdot
 
@@ -70,5 +71,6 @@ def collision_rows(
             J = J - point_rows(p.body_b, p.p_b)
         C[k] = p.n @ J
         d_s = safety if math.isnan(p.safety) else p.safety
-        lower[k] = -speed * (p.d - d_s) / (influence - d_s)
+        d_i = influence if math.isnan(p.influence) else p.influence
+        lower[k] = -speed * (p.d - d_s) / (d_i - d_s)
     return InequalityRows(C=C, lower=lower, slack_weight=np.full(len(pairs), slack_weight))

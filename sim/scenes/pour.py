@@ -20,6 +20,10 @@ from sim.scenes import common, obstacles
 from sim.world import SceneInfo, World
 
 #: Tool frame target of the start pose, in the base frame (x forward, z up).
+#: Table half extents (x, y; m). 4 m long: the base stands under the board's edge up to 1.2 m
+#: (start_distance's bound) plus the grasp's offset along y from the destination, and a 2.8 m
+#: table put a leg inside the base's hull at the start of one seed in four (seed 116: 146 mm)
+TABLE_HALF = (0.4, 2.0)
 TOOL_START = {"pr2": (0.6, -0.25, 0.9), "tiago": (0.6, -0.15, 0.9)}
 
 
@@ -82,7 +86,7 @@ def build(robot: RobotSpec, cfg: PourConfig, physics: PhysicsConfig) -> World:
     q0 = common.place_base(robot, q_arm, base_xy)
 
     spec = common.robot_mjspec(robot, physics)
-    common.add_table(spec, "table", (0.0, 0.0), (0.4, 1.4), table_top)
+    common.add_table(spec, "table", (0.0, 0.0), TABLE_HALF, table_top)
     holder = spec.body(tool).add_body()
     holder.name = source.body
     holder.pos = [float(v) for v in attach @ np.array([0.0, 0.0, -grasp_z])]
@@ -128,7 +132,7 @@ def build(robot: RobotSpec, cfg: PourConfig, physics: PhysicsConfig) -> World:
             "goal": cfg.goal,
             "side": side,
             "start_distance": dist,
-            "table": {"center": [0.0, 0.0], "half": [0.4, 1.4], "top": table_top},
+            "table": {"center": [0.0, 0.0], "half": list(TABLE_HALF), "top": table_top},
         }
         | ({"obstacles": cfg.obstacles.kind} if blocks else {}),
         table_top=table_top,

@@ -21,7 +21,8 @@ def test_the_bench_starts_clear_of_its_table(pr2):
     bowl = cup_w.translation + np.array([0.05, 0.25, -0.25])
     scene, objects = _scene(cup_w, bowl, pr2.description.tool_frames["right"])
     cs = CollisionScene(pr2.description, scene, objects, q, c.pairs, c.influence, 16, (), c.safety)
-    assert cs.pairs > 0 and np.all(cs.safety == c.safety)
+    configured = {c.safety} | {p[2] for p in c.pairs if len(p) == 4}
+    assert cs.pairs > 0 and set(np.unique(cs.safety)) <= configured  # none lowered at the start
 
 
 def test_the_bench_reports_its_figures(capsys):

@@ -187,3 +187,27 @@ def test_a_pair_that_starts_inside_the_safety_distance_keeps_its_start_distance(
     # driven down for 4 s at 2 cm/s: held at the start distance less the margin, not lifted
     end, _, _ = _drive(pr2, start_q, "moveDown(cup)", True, False, 200, below=0.015)
     assert 0.015 - START_MARGIN - 0.002 <= end <= 0.015, end
+
+
+def test_a_pair_may_have_its_own_safety_and_influence_distances(pr2, start_q):
+    """``[a, b, d_s, d_i]`` in ``pairs`` (pour.toml: the hand holding the source against the
+    destination): that pair gets a damper only within its own d_i and keeps its own d_s."""
+    own = (("held", "statics", 0.005, 0.03),)
+    for below, expect in ((0.05, False), (0.02, True)):
+        scene, objects, _ = _scene(pr2, start_q, obstacle=False, below=below)
+        cs = CollisionScene(pr2.description, scene, objects, start_q, own, 0.1, 16, (), 0.03)
+        near = [p for p in cs.close_pairs(start_q) if p.name_a == "held:cup"]
+        assert bool(near) == expect, below
+        if near:
+            assert (near[0].safety, near[0].influence) == (0.005, 0.03)
+
+
+def test_a_pairs_own_distances_must_fit_the_tasks():
+    from controller.config import _avoidance
+
+    ok = _avoidance({"pairs": [["right_arm", "containers", 0.005, 0.03]]}, "t")
+    assert ok.pairs == (("right_arm", "containers", 0.005, 0.03),)
+    for bad in (["right_arm", "containers", 0.03, 0.02], ["right_arm", "containers", 0.0, 0.2],
+                ["right_arm", "containers", 0.01]):  # fmt: skip
+        with pytest.raises(ValueError, match=r"\[collision\]\.pairs"):
+            _avoidance({"pairs": [bad]}, "t")

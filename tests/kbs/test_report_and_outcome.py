@@ -119,6 +119,20 @@ def test_table_puts_the_papers_row_beside_ours(tmp_path: Path) -> None:
     assert "13.1 ± 6.42" in text and "| 40 | 1.0 | 1 |" in text
 
 
+def test_table_shows_robot_collisions_when_the_runs_recorded_them(tmp_path: Path) -> None:
+    run = {"goal": 40.0, "friction": 1.0, "goal_error": 0.0, "spilled": 0.0, "success": True,
+           "duration_s": 80.0}  # fmt: skip
+    old = write_table(tmp_path / "a.md", "pour", "pour", summary([run]))
+    assert "penetration" not in old  # records from before issue 20 keep their table
+    runs = [
+        {**run, "collisions": 0.0, "max_penetration_mm": 0.0},
+        {**run, "collisions": 12.0, "max_penetration_mm": 3.5},
+    ]
+    text = write_table(tmp_path / "b.md", "pour", "pour", summary(runs))
+    assert "| collided runs | max penetration [mm] |" in text
+    assert "| 1 / 2 (12 periods) | 3.5 | 13.1 ± 6.42 |" in text
+
+
 def _d(t: float, perform: list[str], facts: list[str]) -> dict:
     return {"t": t, "perform": perform, "rules": {}, "facts": {f: None for f in facts}}
 
