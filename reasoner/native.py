@@ -21,7 +21,7 @@ from .syntax import DEFEATER, STRICT
 #: The engine names ``Options.engine`` takes: ``auto`` is the native one where it is built.
 ENGINES = ("auto", "python", "native")
 #: The core this Python side calls (native/Cargo.toml's version): an older build is not used.
-CORE_VERSION = "0.1.0"
+CORE_VERSION = "0.2.0"
 
 
 @functools.cache
