@@ -14,9 +14,11 @@ Families, written in SPINdle's syntax to temporary files (n = number of rules, r
 
 Each size runs end to end in a fresh subprocess (parse + ground + infer + JSON output of every
 tag) under ambiguity blocking, team defeat and loop detection on; its peak memory is the child's
-ru_maxrss. The control cycle reasons 10,000 times on a generated pouring-sized theory (about 80
-templates, 10 objects, facts changing every cycle) with the control loop's defaults and reports the
-ground + infer time per cycle.
+ru_maxrss. On the native engine the child takes the path ``kbs reason FILE --json`` takes there:
+the compiled bulk path (``reasoner/bulk.py``), which reads every family's file. The control cycle
+reasons 10,000 times on a generated pouring-sized theory (about 80 templates, 10 objects, facts
+changing every cycle) with the control loop's defaults and reports the ground + infer time per
+cycle.
 """
 
 from __future__ import annotations
@@ -145,10 +147,53 @@ def _vm_hwm_kb() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
+def _child_bulk(path: str, options, out_path: str | None, rss0: int) -> dict | None:
+    """The run as ``kbs reason FILE --json`` makes it on the native engine: the compiled bulk
+    path (``reasoner/bulk.py``); None where that path declines the file."""
+    from reasoner import bulk
+
+    c0 = time.process_time()
+    t0 = time.perf_counter()
+    theory = bulk.load([path])
+    if isinstance(theory, str):
+        return None
+    t1 = time.perf_counter()
+    if theory.reason([], options) is not None:
+        return None
+    t2 = time.perf_counter()
+    with open(out_path or os.devnull, "w", encoding="utf-8") as fh:
+        theory.write_json(fh)
+    t3 = time.perf_counter()
+    c1 = time.process_time()
+    ground_rules, literals, plus_d, minus_d = theory.counts()
+    tm = theory.timings()
+    return {
+        "lines": theory.rule_count,
+        "literals": literals,
+        "parse_s": t1 - t0,
+        "reason_s": t2 - t1,
+        "ground_ms": tm["ground_ms"],
+        "infer_ms": tm["infer_ms"],
+        "output_s": t3 - t2,
+        "total_s": t3 - t0,
+        "cpu_s": c1 - c0,
+        "rss_start_kb": rss0,
+        "peak_rss_kb": _vm_hwm_kb(),
+        "plus_d": plus_d,
+        "minus_d": minus_d,
+        "engine": "native",
+        "intake": "bulk",
+    }
+
+
 def _child(path: str, ambiguity: str, out_path: str | None, engine: str = "auto") -> dict:
-    from reasoner import Options, load_theory
+    from reasoner import Options, bulk, load_theory
 
     rss0 = _vm_hwm_kb()
+    if bulk.usable(Options(engine=engine)):
+        fig = _child_bulk(path, Options(ambiguity=ambiguity, engine=engine), out_path, rss0)
+        if fig is not None:
+            return fig
     c0 = time.process_time()
     t0 = time.perf_counter()
     theory = load_theory([path])
@@ -175,6 +220,7 @@ def _child(path: str, ambiguity: str, out_path: str | None, engine: str = "auto"
         "plus_d": len(out["+d"]),
         "minus_d": len(out["-d"]),
         "engine": res.stats()["engine"],
+        "intake": "python",
     }
 
 

@@ -15,6 +15,10 @@ ground / infer milliseconds), and "answers" for --ask, "explanation" for --expla
 On a theory error: exit 2, the file:line:col lines on stderr, nothing on stdout. A theory with
 no rule that can conclude a motion primitive (``P_...``), which the reasoner service refuses to
 serve, is reasoned on with a warning; ``--strict`` makes it an error.
+
+--json without --ask/--explain/--dot, on the native engine, goes by the compiled bulk path
+(``reasoner/bulk.py``: no Python object per rule) whenever it can be sure of the same output;
+otherwise (templates, @include, anything unusual) the Python path runs, with its diagnostics.
 """
 
 from __future__ import annotations
@@ -46,9 +50,58 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _options(args: argparse.Namespace):
+    """The reasoning options of the command line (``reasoner.Options``)."""
+    from reasoner import Options
+
+    return Options(
+        ambiguity=args.ambiguity,
+        team_defeat=args.team_defeat == "on",
+        well_founded=args.well_founded == "on",
+        engine=args.engine,
+    )
+
+
+def _run_bulk(args: argparse.Namespace) -> int | None:
+    """``--json`` by the compiled bulk path; None when it declines (nothing printed then).
+
+    A theory the bulk path reads has no warning of its own (those lines make it decline); the
+    one left is "no rule concludes a motion primitive", printed as the Python path prints it.
+    ``--goals`` changes nothing on a theory without templates, which is all this path reads.
+    """
+    if not args.json or args.ask or args.explain or args.dot or args.engine == "python":
+        return None
+    from reasoner import TheoryError, bulk, native, parse_literal
+    from reasoner.loader import NO_PRIMITIVE
+    from reasoner.syntax import Diagnostic
+
+    if not native.available():
+        return None
+    theory = bulk.load([args.theory, *args.more])
+    if isinstance(theory, str):
+        return None
+    if args.strict and theory.primitive_rules == 0:
+        return None  # an error: the Python path reports it
+    try:
+        facts = [str(parse_literal(f)) for f in args.fact]
+    except TheoryError as err:
+        for d in err.diagnostics:
+            print(str(d), file=sys.stderr)
+        return 2
+    if theory.reason(facts, _options(args)) is not None:
+        return None
+    if theory.primitive_rules == 0:
+        print(Diagnostic(args.theory, 1, 1, NO_PRIMITIVE, "warning").format(), file=sys.stderr)
+    theory.write_json(sys.stdout)
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Load, reason, print; 2 on a theory or fact error."""
-    from reasoner import Options, TheoryError, load_theory, parse_literal
+    done = _run_bulk(args)
+    if done is not None:
+        return done
+    from reasoner import TheoryError, load_theory, parse_literal
     from reasoner.loader import serving_problems
 
     try:
@@ -69,12 +122,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     for w in [*theory.warnings, *problems]:
         print(w.format(), file=sys.stderr)
-    options = Options(
-        ambiguity=args.ambiguity,
-        team_defeat=args.team_defeat == "on",
-        well_founded=args.well_founded == "on",
-        engine=args.engine,
-    )
+    options = _options(args)
     goals = tuple(args.goals) if args.goals else None
     result = theory.reason(args.fact, options=options, goals=goals, demand_min_facts=0)
     explanations = [result.explain(e) for e in args.explain]
