@@ -44,35 +44,6 @@ fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
-/// Why a file's bytes are not for this path: a byte Python would read otherwise.
-fn check_bytes(bytes: &[u8], name: &str) -> Result<(), String> {
-    let plain = bytes
-        .iter()
-        .all(|&b| (0x20..0x80).contains(&b) || b == b'\n' || b == b'\t' || b == b'\r');
-    if plain {
-        if let Some(p) = bytes.iter().position(|&b| b == b'\r') {
-            // "\r\n" ends a line as "\n" does; a lone "\r" too in Python (splitlines)
-            if bytes[p..]
-                .windows(2)
-                .any(|w| w[0] == b'\r' && w[1] != b'\n')
-                || bytes.last() == Some(&b'\r')
-            {
-                return Err(format!("{name}: a carriage return not before a line feed"));
-            }
-        }
-        return Ok(());
-    }
-    let p = bytes
-        .iter()
-        .position(|&b| !((0x20..0x80).contains(&b) || b == b'\n' || b == b'\t' || b == b'\r'))
-        .unwrap_or(0);
-    let line = bytes[..p].iter().filter(|&&b| b == b'\n').count() + 1;
-    Err(format!(
-        "{name}:{line}: byte 0x{:02x} (not printable ASCII: Python's \\w and \\s are Unicode)",
-        bytes[p]
-    ))
-}
-
 /// Byte strings one after another.
 #[derive(Default)]
 struct Arena {
@@ -145,16 +116,18 @@ pub fn load(paths: &[String]) -> Result<Bulk, String> {
     let too_big = || "more literals or text than 32-bit ids hold".to_string();
     for name in paths {
         let bytes = std::fs::read(name).map_err(|e| format!("cannot read '{name}': {e}"))?;
-        check_bytes(&bytes, name)?;
-        let mut lineno = 0usize;
-        for raw in bytes.split(|&b| b == b'\n') {
-            lineno += 1;
-            let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
-            let line = match raw.iter().position(|&b| b == b'#') {
-                Some(h) => &raw[..h],
-                None => raw,
-            };
-            match scan::scan_line(line, &mut body) {
+        let split_error = |e: scan::SplitError| {
+            match e {
+            scan::SplitError::Byte(line, b) => format!(
+                "{name}:{line}: byte 0x{b:02x} (not printable ASCII: Python's \\w and \\s are Unicode)"
+            ),
+            scan::SplitError::LoneCr(line) => {
+                format!("{name}:{line}: a carriage return not before a line feed")
+            }
+        }
+        };
+        let on_line = |lineno: usize, line: &[u8], has_q: bool| -> Result<(), String> {
+            match scan::scan_line(line, has_q, &mut body) {
                 Line::Blank => {}
                 Line::Reject => {
                     return Err(format!(
@@ -190,7 +163,9 @@ pub fn load(paths: &[String]) -> Result<Bulk, String> {
                     }
                 }
             }
-        }
+            Ok(())
+        };
+        scan::for_each_line(&bytes, on_line, split_error)?;
     }
     // labels: no duplicate (Python renames one, with a warning)
     radix_sort_high32(&mut label_keys);

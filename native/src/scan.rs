@@ -109,16 +109,16 @@ pub fn lit(l: &[u8], i: usize) -> Option<usize> {
     }
 }
 
-/// Scan one line (its `#` comment already cut, no line break in it); `body` receives the spans
-/// of the body literals of a rule.
-pub fn scan_line(l: &[u8], body: &mut Vec<Span>) -> Line {
+/// Scan one line (its `#` comment already cut, no line break in it; `has_q`: a `?` in it);
+/// `body` receives the spans of the body literals of a rule.
+pub fn scan_line(l: &[u8], has_q: bool, body: &mut Vec<Span>) -> Line {
     body.clear();
     let n = l.len();
     let mut i = ws(l, 0);
     if i == n {
         return Line::Blank;
     }
-    if l.contains(&b'?') {
+    if has_q {
         return Line::Reject; // a template or a slow-path line (Python: `"?" not in line`)
     }
     if l[i] == b'>' {
@@ -218,4 +218,79 @@ pub fn canon<'a>(tok: &'a [u8], scratch: &'a mut Vec<u8>) -> &'a [u8] {
         scratch.truncate(n);
     }
     scratch
+}
+
+const OK: u8 = 0;
+const NL: u8 = 1;
+const HASH: u8 = 2;
+const QM: u8 = 3;
+const CR: u8 = 4;
+const BAD: u8 = 5;
+
+/// What each byte means to the line splitter: printable ASCII and tabs are plain text; any
+/// other byte is one Python reads otherwise (`\w` and `\s` are Unicode there, and
+/// `str.splitlines` breaks lines at `\v`, `\f`, `\x1c`-`\x1e`, `\x85`, U+2028 ...).
+const fn classes() -> [u8; 256] {
+    let mut t = [BAD; 256];
+    let mut b = 0x20;
+    while b < 0x80 {
+        t[b] = OK;
+        b += 1;
+    }
+    t[b'\t' as usize] = OK;
+    t[b'\n' as usize] = NL;
+    t[b'#' as usize] = HASH;
+    t[b'?' as usize] = QM;
+    t[b'\r' as usize] = CR;
+    t
+}
+
+static CLASS: [u8; 256] = classes();
+
+/// Why a file's bytes cannot be split here as Python splits them.
+pub enum SplitError {
+    /// A byte that is not printable ASCII, a tab or a line end, at this line.
+    Byte(usize, u8),
+    /// A `\r` not before a `\n` (Python's `splitlines` ends a line there too), at this line.
+    LoneCr(usize),
+}
+
+/// Call `f(lineno, line, has_q)` for every line of `bytes` as `str.splitlines` splits it, with
+/// the `#` comment cut off and whether a `?` is left in it: one pass over the bytes, which also
+/// checks that each is one this module reads as Python does. `f`'s error stops it.
+pub fn for_each_line<E>(
+    bytes: &[u8],
+    mut f: impl FnMut(usize, &[u8], bool) -> Result<(), E>,
+    split_error: impl Fn(SplitError) -> E,
+) -> Result<(), E> {
+    let n = bytes.len();
+    let (mut start, mut cut, mut q, mut lineno) = (0usize, usize::MAX, false, 1usize);
+    let mut i = 0;
+    while i < n {
+        let c = CLASS[bytes[i] as usize];
+        if c != OK {
+            match c {
+                NL | CR => {
+                    if c == CR && bytes.get(i + 1) != Some(&b'\n') {
+                        return Err(split_error(SplitError::LoneCr(lineno)));
+                    }
+                    f(lineno, &bytes[start..cut.min(i)], q)?;
+                    i += if c == CR { 2 } else { 1 };
+                    start = i;
+                    cut = usize::MAX;
+                    q = false;
+                    lineno += 1;
+                    continue;
+                }
+                HASH => cut = cut.min(i),
+                QM => q |= cut == usize::MAX,
+                _ => return Err(split_error(SplitError::Byte(lineno, bytes[i]))),
+            }
+        }
+        i += 1;
+    }
+    if start < n {
+        f(lineno, &bytes[start..cut.min(n)], q)?;
+    }
+    Ok(())
 }
