@@ -30,6 +30,22 @@ pub fn hash(bytes: &[u8]) -> u64 {
     h ^ (h >> 33)
 }
 
+/// Ask for 2 MB pages under a large table (Linux `MADV_HUGEPAGE`; THP is often "madvise"
+/// only): its probes are random, and with 4 KB pages each one past a few MB also misses the TLB.
+/// Called before the first write, so the pages are made huge as they are first touched.
+pub fn advise_huge_pages(v: &mut [u64]) {
+    const HUGE: usize = 2 << 20;
+    let start = v.as_mut_ptr() as usize;
+    let end = start + std::mem::size_of_val(v);
+    let (a, b) = ((start + HUGE - 1) & !(HUGE - 1), end & !(HUGE - 1));
+    if b > a {
+        // SAFETY: advice on whole pages inside the vector's own allocation; no memory changes
+        unsafe {
+            libc::madvise(a as *mut libc::c_void, b - a, libc::MADV_HUGEPAGE);
+        }
+    }
+}
+
 /// An open-addressing set of byte strings stored in an arena: `find_or_insert` gives each
 /// distinct string its number in the order first seen.
 pub struct StrSet {
@@ -135,6 +151,7 @@ impl StrSet {
         let n = self.slots.len() * 2;
         let mask = n - 1;
         let mut slots = vec![0u64; n];
+        advise_huge_pages(&mut slots);
         for &slot in &self.slots {
             if slot != 0 {
                 let mut at = ((slot >> 32) as usize) & mask;
