@@ -253,6 +253,32 @@ fn canon_of<'a>(line: &'a [u8], (s, e): scan::Span, scratch: &'a mut Vec<u8>) ->
     scan::canon(&line[s..e], scratch)
 }
 
+/// Sort (key, index) pairs by key: LSD radix on the key's 8 bytes, a pass skipped where every
+/// key has the same byte (the leading letters of most names); linear, where a comparison sort
+/// of 1e7 texts took ~1 s.
+fn radix_sort_by_key(v: &mut Vec<(u64, u32)>) {
+    let mut tmp = vec![(0u64, 0u32); v.len()];
+    for pass in 0..8 {
+        let shift = 8 * pass;
+        let mut count = [0usize; 257];
+        for &(k, _) in v.iter() {
+            count[((k >> shift) & 0xff) as usize + 1] += 1;
+        }
+        if count.contains(&v.len()) {
+            continue;
+        }
+        for b in 0..256 {
+            count[b + 1] += count[b];
+        }
+        for &e in v.iter() {
+            let b = ((e.0 >> shift) & 0xff) as usize;
+            tmp[count[b]] = e;
+            count[b] += 1;
+        }
+        std::mem::swap(v, &mut tmp);
+    }
+}
+
 /// Whether the rule graph of `a > b` pairs has a cycle (a self-loop included). Only a rule both
 /// above and below another can be on one; when none is (the usual case) nothing is searched.
 fn has_cycle(pairs: &[(u32, u32)], n_rules: usize) -> bool {
@@ -387,10 +413,20 @@ impl Bulk {
                 (u64::from_be_bytes(b), k as u32)
             })
             .collect();
-        keys.sort_unstable_by(|x, y| {
-            x.0.cmp(&y.0)
-                .then_with(|| pos.get(x.1 as usize).cmp(pos.get(y.1 as usize)))
-        });
+        radix_sort_by_key(&mut keys);
+        // texts sharing their first 8 bytes: in the order of the rest
+        let mut i = 0;
+        while i < keys.len() {
+            let mut j = i + 1;
+            while j < keys.len() && keys[j].0 == keys[i].0 {
+                j += 1;
+            }
+            if j - i > 1 {
+                keys[i..j]
+                    .sort_unstable_by(|x, y| pos.get(x.1 as usize).cmp(pos.get(y.1 as usize)));
+            }
+            i = j;
+        }
         // texts and tags in that order, so every pass below reads memory in sequence
         let total: usize = (0..n_pairs).map(|k| pos.get(k).len()).sum();
         let mut text = Vec::with_capacity(total);
