@@ -431,14 +431,22 @@ impl Bulk {
         let total: usize = (0..n_pairs).map(|k| pos.get(k).len()).sum();
         let mut text = Vec::with_capacity(total);
         let mut ends: Vec<u32> = Vec::with_capacity(n_pairs);
+        // a pair's four tags in one byte, in pair order first (two arrays read in sequence), so
+        // the gather in sorted order below reads one random byte a pair instead of four
+        let packed: Vec<u8> = (0..n_pairs)
+            .map(|k| {
+                let (p, q) = (2 * k, 2 * k + 1);
+                self.big_d[p] | self.big_d[q] << 2 | self.d[p] << 4 | self.d[q] << 6
+            })
+            .collect();
         let mut tags: Vec<u8> = Vec::with_capacity(n_pairs);
         for &(_, k) in &keys {
             let k = k as usize;
             text.extend_from_slice(pos.get(k));
             ends.push(text.len() as u32);
-            let (p, q) = (2 * k, 2 * k + 1);
-            tags.push(self.big_d[p] | self.big_d[q] << 2 | self.d[p] << 4 | self.d[q] << 6);
+            tags.push(packed[k]);
         }
+        drop(packed);
         drop(keys);
         let sorted = Sorted { text, ends, tags };
         w.write_all(b"{")?;

@@ -293,6 +293,8 @@ def test_the_cli_flags_the_bulk_path_takes(tmp_path, monkeypatch, capsys):
         ["reason", str(t), "--json", "--strict"],
         ["reason", str(t), "--json", "--fact", "p(?x)"],
         ["reason", str(t), "--json", "--ambiguity", "blocking", "--team-defeat", "off"],
+        # a fact Python's Unicode \w reads: escaped and ordered as json.dumps and sorted() do
+        ["reason", str(t), "--json", "--fact", "café(x)", "--fact", "z", "--fact", "b\u00e0"],
     ]
     used: list[object] = []
     real = bulk.load
