@@ -59,7 +59,8 @@ class BulkTheory:
 
     def counts(self) -> tuple[int, int, int, int]:
         """(ground rules, literals, +d literals, -d literals) after :meth:`reason`."""
-        return tuple(self.core.counts())
+        rules, literals, plus_d, minus_d = self.core.counts()
+        return int(rules), int(literals), int(plus_d), int(minus_d)
 
     def timings(self) -> dict[str, float]:
         """``parse_ms``, ``ground_ms``, ``infer_ms`` as ``Result.timings`` has them."""
