@@ -10,7 +10,8 @@
 //! cycle, ...), `load` returns the reason and the Python path runs, with its diagnostics.
 
 use std::collections::HashMap;
-use std::io::{self, Write};
+use std::fs::File;
+use std::io::{self, Read, Write};
 use std::time::Instant;
 
 use crate::engine;
@@ -98,6 +99,15 @@ fn radix_sort_high32(keys: &mut Vec<u64>) {
 
 /// Read and check theory files; the reason when the Python path must read them instead.
 pub fn load(paths: &[String]) -> Result<Bulk, String> {
+    load_chunked(paths, CHUNK)
+}
+
+/// Bytes read at a time: a piece of a file stays in cache while it is scanned, and a file of
+/// 300 MB is never held whole.
+pub const CHUNK: usize = 256 << 10;
+
+/// `load`, reading `chunk` bytes at a time (more when a line is longer); tests use tiny ones.
+pub fn load_chunked(paths: &[String], chunk: usize) -> Result<Bulk, String> {
     let t0 = Instant::now();
     let mut lits = Literals::default();
     let mut heads: Vec<u32> = Vec::new();
@@ -114,8 +124,9 @@ pub fn load(paths: &[String]) -> Result<Bulk, String> {
     let mut body: Vec<scan::Span> = Vec::new();
     let mut scratch: Vec<u8> = Vec::new();
     let too_big = || "more literals or text than 32-bit ids hold".to_string();
+    let mut buf: Vec<u8> = vec![0; chunk.max(1)];
     for name in paths {
-        let bytes = std::fs::read(name).map_err(|e| format!("cannot read '{name}': {e}"))?;
+        let mut file = File::open(name).map_err(|e| format!("cannot read '{name}': {e}"))?;
         let split_error = |e: scan::SplitError| {
             match e {
             scan::SplitError::Byte(line, b) => format!(
@@ -126,7 +137,7 @@ pub fn load(paths: &[String]) -> Result<Bulk, String> {
             }
         }
         };
-        let on_line = |lineno: usize, line: &[u8], has_q: bool| -> Result<(), String> {
+        let mut on_line = |lineno: usize, line: &[u8], has_q: bool| -> Result<(), String> {
             match scan::scan_line(line, has_q, &mut body) {
                 Line::Blank => {}
                 Line::Reject => {
@@ -165,7 +176,32 @@ pub fn load(paths: &[String]) -> Result<Bulk, String> {
             }
             Ok(())
         };
-        scan::for_each_line(&bytes, on_line, split_error)?;
+        let (mut filled, mut lineno) = (0usize, 1usize);
+        loop {
+            if filled == buf.len() {
+                buf.resize(2 * buf.len(), 0); // a line longer than the buffer
+            }
+            let got = file
+                .read(&mut buf[filled..])
+                .map_err(|e| format!("cannot read '{name}': {e}"))?;
+            filled += got;
+            let eof = got == 0;
+            // whole lines only, the rest carried to the next read (at the end: all of it)
+            let upto = if eof {
+                filled
+            } else {
+                match buf[..filled].iter().rposition(|&b| b == b'\n') {
+                    Some(p) => p + 1,
+                    None => continue,
+                }
+            };
+            lineno = scan::for_each_line(&buf[..upto], lineno, &mut on_line, split_error)?;
+            buf.copy_within(upto..filled, 0);
+            filled -= upto;
+            if eof {
+                break;
+            }
+        }
     }
     // labels: no duplicate (Python renames one, with a warning)
     radix_sort_high32(&mut label_keys);

@@ -175,10 +175,16 @@ impl PyBulk {
 }
 
 /// Read theory files by the bulk path: (the theory, "") or (None, why the Python path must
-/// read them instead).
+/// read them instead). `chunk`: bytes read at a time (0: the default; tests pass tiny ones).
 #[pyfunction]
-fn bulk_load(py: Python<'_>, paths: Vec<String>) -> PyResult<(Option<Py<PyBulk>>, String)> {
-    match py.allow_threads(|| bulk::load(&paths)) {
+#[pyo3(signature = (paths, chunk=0))]
+fn bulk_load(
+    py: Python<'_>,
+    paths: Vec<String>,
+    chunk: usize,
+) -> PyResult<(Option<Py<PyBulk>>, String)> {
+    let chunk = if chunk == 0 { bulk::CHUNK } else { chunk };
+    match py.allow_threads(|| bulk::load_chunked(&paths, chunk)) {
         Ok(inner) => Ok((Some(Py::new(py, PyBulk { inner })?), String::new())),
         Err(why) => Ok((None, why)),
     }

@@ -257,14 +257,17 @@ pub enum SplitError {
 
 /// Call `f(lineno, line, has_q)` for every line of `bytes` as `str.splitlines` splits it, with
 /// the `#` comment cut off and whether a `?` is left in it: one pass over the bytes, which also
-/// checks that each is one this module reads as Python does. `f`'s error stops it.
+/// checks that each is one this module reads as Python does. `f`'s error stops it. `bytes` is a
+/// whole file or a piece of one ending just after a `\n` (numbered from `lineno`); the number of
+/// the next line is returned.
 pub fn for_each_line<E>(
     bytes: &[u8],
+    mut lineno: usize,
     mut f: impl FnMut(usize, &[u8], bool) -> Result<(), E>,
     split_error: impl Fn(SplitError) -> E,
-) -> Result<(), E> {
+) -> Result<usize, E> {
     let n = bytes.len();
-    let (mut start, mut cut, mut q, mut lineno) = (0usize, usize::MAX, false, 1usize);
+    let (mut start, mut cut, mut q) = (0usize, usize::MAX, false);
     let mut i = 0;
     while i < n {
         let c = CLASS[bytes[i] as usize];
@@ -291,6 +294,7 @@ pub fn for_each_line<E>(
     }
     if start < n {
         f(lineno, &bytes[start..cut.min(n)], q)?;
+        lineno += 1;
     }
-    Ok(())
+    Ok(lineno)
 }

@@ -148,6 +148,28 @@ def test_superiority_between_complementary_heads_decides(tmp_path):
         assert "p" in json.loads(out)["+d"]
 
 
+def test_files_read_in_pieces_read_alike(tmp_path):
+    """The core reads a file a piece at a time (256 KB): lines, CRLF ends, comments and a last
+    line without its end are the same whatever the piece size, even a byte."""
+    import kbs_native
+
+    for seed in range(8):
+        rng = random.Random(100 + seed)
+        paths = write_theory(tmp_path, rng, f"c{seed}")
+        outs = set()
+        for chunk in (0, 1, 2, 3, 7, 64):
+            theory, why = kbs_native.bulk_load(paths, chunk)
+            assert theory is not None, why
+            theory.reason([], True, True, True, 0)
+            outs.add(masked(theory.write_json(None).decode()))
+        assert len(outs) == 1
+    bad = tmp_path / "cr.dfl"
+    for text in (b"r1: => a\r", b"r1: => a\rr2: => b\n", b"r1: => a\r\nr2: => \xc3\xa9\n"):
+        bad.write_bytes(text)
+        for chunk in (0, 1, 2, 9):
+            assert kbs_native.bulk_load([str(bad)], chunk)[0] is None
+
+
 @pytest.mark.parametrize("family", FAMILIES)
 def test_the_benchmark_families_give_the_python_paths_json(tmp_path, family):
     path = tmp_path / f"{family}.dfl"
