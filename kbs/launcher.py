@@ -47,6 +47,9 @@ FOLLOW_CONNECT_RETRY_MS = 50
 #: check only when the bus was idle never came in a busy run: a reasoner killed mid-run was
 #: blamed on the time budget 239 s later).
 CRASH_CHECK_S = 0.2
+#: Depth from which the trace names a robot contact (m): the sim's ``COLLISION_DEPTH``, from
+#: which a control period counts as a collision in ``collisions``.
+CONTACT_TRACE_M = 0.001
 #: Wall seconds the follower waits, after the controller's final status, for the decision on the
 #: last facts it saw. Status and decision come from two processes by two routes, so the status
 #: can overtake the run's last decision (about 1 run in 3); the journal must still have it.
@@ -494,6 +497,8 @@ class _Follower:
         #: arrival (monotonic) and reasoner time (s) of the latest decisions (slow check)
         self._decided_at: list[tuple[float, float]] = []
         self._said_slow = False
+        #: robot contact pairs (robot body, other body) already traced, with their deepest depth
+        self.contacts: dict[tuple[str, str], float] = {}
 
     def tick(self, now: float | None = None) -> None:
         """End a run whose final status has waited ``END_WAIT_S`` for its last decision."""
@@ -603,6 +608,7 @@ class _Follower:
             if not self._from_our_sim(st):
                 return
             self.tap("state", st)
+            self._trace_contacts(st)
             self.sim_time, self.measures = st.t, dict(st.measures)
             self._measures_at[st.t] = self.measures
             _keep_newest(self._measures_at, 256)
@@ -695,6 +701,21 @@ class _Follower:
                 self.on_event(TraceEvent(self.sim_time, "theory", text))
             else:
                 self.on_event(TraceEvent(self.sim_time, "theory", f"{ev.name} {ev.kind}"))
+
+    def _trace_contacts(self, st: Any) -> None:
+        """A trace line the first time each pair of bodies is in contact deeper than the sim's
+        collision depth (``sim.world.COLLISION_DEPTH``), so a run that reports collisions says
+        what touched what and when; every pair's deepest depth stays in ``contacts``."""
+        for c in st.contacts:
+            pair = (str(c.get("robot", "?")), str(c.get("other", "?")))
+            depth = float(c.get("depth", 0.0))
+            if depth <= CONTACT_TRACE_M:
+                continue
+            if pair not in self.contacts:
+                kind = "the other arm" if c.get("kind") == "self" else "the world"
+                text = f"{pair[0]} touches {pair[1]} ({kind}), {depth * 1000:.1f} mm deep"
+                self.on_event(TraceEvent(st.t, "contact", text))
+            self.contacts[pair] = max(depth, self.contacts.get(pair, 0.0))
 
     def _check_pace(self, t: float, took: float, now: float | None = None) -> None:
         """Say once when decisions come slower than the reasoner's period.

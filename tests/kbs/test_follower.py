@@ -256,3 +256,28 @@ def test_the_follower_hands_each_counted_message_to_its_tap_once() -> None:
     follow.handle("status", done())
     follow.handle("state", state(10))  # after the final status: not counted
     assert taken == [("state", 5), ("facts", 1), ("decision", 1), ("status", 9)]
+
+
+def test_the_trace_names_each_robot_contact_once_with_its_deepest_depth() -> None:
+    """A run that reports collisions says what touched what (issue 20): one trace line per pair
+    of bodies, the first time it is deeper than the sim's collision depth; shallower touches are
+    not collisions and are not traced."""
+    seen: list[TraceEvent] = []
+    follow = _Follower(RunConfig(task="pour"), seen.append)
+
+    def contact_state(seq: int, depth: float, other: str = "bowl") -> bytes:
+        c = {"robot": "r_gripper_l_finger_tip_link", "other": other, "kind": "env", "depth": depth}
+        msg = p.decode(state(seq), p.State)
+        msg.contacts = [c]
+        return msg.encode()
+
+    follow.handle("state", contact_state(1, 0.0004))  # under 1 mm: a touch, not a collision
+    follow.handle("state", contact_state(2, 0.0021))
+    follow.handle("state", contact_state(3, 0.0044))
+    follow.handle("state", contact_state(4, 0.003, other="table"))
+    said = [e.text for e in seen if e.kind == "contact"]
+    assert said == [
+        "r_gripper_l_finger_tip_link touches bowl (the world), 2.1 mm deep",
+        "r_gripper_l_finger_tip_link touches table (the world), 3.0 mm deep",
+    ]
+    assert follow.contacts[("r_gripper_l_finger_tip_link", "bowl")] == 0.0044
