@@ -25,16 +25,11 @@ DT = 0.02
 
 @pytest.fixture(scope="module")
 def start_q(pr2) -> np.ndarray:
-    """The pouring scene's start pose in the controller's joint order: no robot shape starts
-    within the safety distance of this file's table or bottle."""
-    from robots import robot_spec
-    from sim.scenes.common import arm_pose
-    from sim.scenes.pour import TOOL_START
+    """The pouring scene's start pose in the controller's joint order (the bench's): no robot
+    shape starts within the safety distance of this file's table or bottle."""
+    from controller.bench import _hold_pose
 
-    spec = robot_spec("pr2")
-    q = arm_pose(spec, {"right": (np.array(TOOL_START["pr2"]), np.eye(3))})
-    order = list(spec.controlled_joints)
-    return np.array([q[order.index(n)] for n in pr2.joint_names])
+    return _hold_pose(pr2)
 
 
 CUP = {"kind": "cup", "radius": 0.035, "sides": 8, "height": 0.16, "rim_height": 0.16,
