@@ -33,6 +33,8 @@ class Memory:
     ball_close: bool = False
     #: Whether atRimLevel held last cycle (its hysteresis).
     ball_at_rim: bool = False
+    #: Last cycle's depth of the ball below the opening's plane (m): whether it still sinks.
+    ball_depth: float | None = None
     #: Whether ballLeads held last cycle (held until upright).
     ball_leads: bool = False
 

@@ -104,16 +104,21 @@ def at_rim_level(ctx: Context) -> list[Fact]:
     radius, whatever the tilt (gravity presses it to the floor until 90 degrees), so the depth
     tells a ball resting in the corner from one being lifted out by the flow. Once it holds it
     keeps holding until the ball is back deeper than ``at_rim_release_m`` (hysteresis: tilting
-    back flattens the pile under the ball only over a few cycles). Value: ``h`` (m); none
-    without a ball.
+    back flattens the pile under the ball only over a few cycles), or until it has come to rest
+    with the source upright: a ball settled on a thick pile short of that depth (3.1-4.0 cm in
+    the 7 cm pot) would otherwise hold the tilt-back for ever where nothing can tilt back any
+    further, and the run end with nothing drained. Value: ``h`` (m); none without a ball.
     """
     s = ctx.scene
     if s.ball is None or s.ball_pos is None:
         return []
     h = float((s.source.opening_centre() - np.asarray(s.ball_pos)) @ s.source.up)
     cfg, mem = ctx.config, ctx.memory
-    holds = h < cfg.at_rim_m or (mem.ball_at_rim and h < cfg.at_rim_release_m)
-    mem.ball_at_rim = holds
+    held = mem.ball_at_rim and h < cfg.at_rim_release_m
+    if held and tilt_deg(ctx) <= cfg.upright_deg and mem.ball_depth is not None:
+        held = h - mem.ball_depth > cfg.approach_release_m  # still sinking: keep holding
+    holds = h < cfg.at_rim_m or held
+    mem.ball_at_rim, mem.ball_depth = holds, h
     return [Fact("atRimLevel", (s.ball, ctx.src), holds, h)]
 
 

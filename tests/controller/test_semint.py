@@ -452,6 +452,29 @@ def test_at_rim_level_measures_the_depth_below_the_opening_plane_whatever_the_ti
     assert not any("atRimLevel" in k for k in interp.step(scene(source=src, t=0.1)).literals)
 
 
+def test_at_rim_level_lets_go_of_a_ball_at_rest_once_the_source_is_upright():
+    # Seed 329 of drain_precise: tilted back upright, the ball came to rest on the pile inside
+    # the hysteresis band, and the held tilt-back (which upright cannot tilt back further) ended
+    # the run with nothing drained.
+    interp = Interpreter(always=["atRimLevel"])
+    half = np.array([0.06, 0.09, 0.035])
+
+    def at(deg, z, t):
+        src = Box("pot", np.array([0, 0, 0.3]), rot_x(np.radians(deg)), half)
+        ball = src.pos + src.R @ np.array([0.04, 0.07, z])
+        return interp.step(scene(source=src, ball="ball", ball_pos=ball, t=t)).literals
+
+    assert "atRimLevel(ball,pot)" in at(60, 0.025, 0.0)  # lifted to 1 cm: on
+    assert "atRimLevel(ball,pot)" in at(30, 0.021, 0.1)  # tilting back, 1.4 cm deep: held
+    assert "atRimLevel(ball,pot)" in at(5, 0.020, 0.2)  # upright but still sinking: held
+    assert "-atRimLevel(ball,pot)" in at(5, 0.0199, 0.3)  # upright and at rest: let go
+    assert "-atRimLevel(ball,pot)" in at(5, 0.0199, 0.4)
+    # tilted, a ball at rest in the band stays held (the tilt-back goes on)
+    assert "atRimLevel(ball,pot)" in at(60, 0.025, 0.5)
+    assert "atRimLevel(ball,pot)" in at(40, 0.020, 0.6)
+    assert "atRimLevel(ball,pot)" in at(40, 0.020, 0.7)
+
+
 def test_extended_measures_the_pusher_along_the_board():
     board = Box("board", np.array([0, 0, 0.3]), np.eye(3), np.array([0.15, 0.1, 0.01]))
     interp = Interpreter(always=["extended"])
