@@ -5,8 +5,9 @@ the held end (the end far from the bowl) and pushes the cubes along the board.
 The board is a rigid child of the right tool frame, its long axis along +y (towards the bowl),
 its frame at the centre of the board. Each cube has a MuJoCo adhesion actuator (control 1
 throughout), so it sticks to whatever it touches (the board, the bowl) until a push overcomes
-the adhesion-loaded friction. The left gripper carries a blade geom, the only robot geom that
-collides (with the cubes only).
+the adhesion-loaded friction. The left gripper carries a blade geom that pushes the cubes (it
+collides with them only); the robot's own collision hulls touch the table, the bowl, the board
+and the other arm like everywhere else (issue 20), and the start pose is clear of them all.
 """
 
 from __future__ import annotations
@@ -23,6 +24,17 @@ from sim.world import SceneInfo, World
 HOLD_START = (0.55, -0.3, 0.9)
 #: Blade on the left gripper: half extents along the tool axes (x down, y across, z back).
 BLADE_HALF = (0.015, 0.05, 0.004)
+#: The table under the bowl (world, the bowl at the origin): centre and half extents (m). Its
+#: near edge 32 cm from the bowl, not 40: at 40 the PR2's shoulders started 16 mm inside it.
+TABLE_CENTRE = (0.04, 0.0)
+TABLE_HALF = (0.36, 1.4)
+#: The pusher's start along the board from the holding tool frame (m): at 5 cm the left
+#: gripper's finger tip started 4 mm inside the right gripper's finger.
+PUSH_FROM_HOLD = 0.07
+#: The first cube's centre ahead of the pusher along the board (m), then one every 3.5 cm: the
+#: cubes lie where they did before the pusher moved (their slide on a tilted board without
+#: adhesion ends at the bowl's rim, under the board's far half).
+CUBES_FROM_PUSH = 0.02
 #: Rotation of the pushing gripper: tool x down, tool y along world x.
 PUSH_ROT = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
 
@@ -38,7 +50,7 @@ def build(robot: RobotSpec, cfg: ScrapeConfig, physics: PhysicsConfig) -> World:
     hold = np.array(HOLD_START) + np.array([0.0, 0.0, cfg.table_offset])
     board_local = np.array([0.0, by - 0.02, 0.0])  # board centre in the right tool frame
     board_top = hold[2] + bz
-    push_y = hold[1] + 0.05  # pusher starts 3 cm in from the held end of the board
+    push_y = hold[1] + PUSH_FROM_HOLD  # where the pusher starts along the board
     push = np.array([hold[0], push_y, board_top + 0.002 + BLADE_HALF[0]])
     q_arm = common.arm_pose(robot, {"right": (hold, np.eye(3)), "left": (push, PUSH_ROT)})
 
@@ -60,7 +72,7 @@ def build(robot: RobotSpec, cfg: ScrapeConfig, physics: PhysicsConfig) -> World:
     q0 = common.place_base(robot, q_arm, base_xy)
 
     spec = common.robot_mjspec(robot, physics)
-    common.add_table(spec, "table", (0.0, 0.0), (0.4, 1.4), table_top)
+    common.add_table(spec, "table", TABLE_CENTRE, TABLE_HALF, table_top)
     common.add_static_container(spec, bowl, (0.0, 0.0, table_top))
     board = spec.body(robot.tool_frames["right"]).add_body()
     board.name = "board"
@@ -83,7 +95,8 @@ def build(robot: RobotSpec, cfg: ScrapeConfig, physics: PhysicsConfig) -> World:
 
     ch = cfg.cube_half
     world_shift = np.array([base_xy[0], base_xy[1], 0.0])
-    ys = np.linspace(push_y + 0.04, push_y + 0.04 + 0.035 * (cfg.cube_count - 1), cfg.cube_count)
+    y0 = push_y + CUBES_FROM_PUSH
+    ys = np.linspace(y0, y0 + 0.035 * (cfg.cube_count - 1), cfg.cube_count)
     cubes = []
     for i, y in enumerate(ys):
         body = spec.worldbody.add_body()
