@@ -40,8 +40,39 @@ DEFAULT_LISTEN = "tcp/127.0.0.1:0"
 REASONER_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that is free right now (for tests and the local launcher)."""
+#: Where ``free_port`` looks first: below the kernel's ephemeral range (Linux: 32768-60999).
+FREE_PORT_RANGE = (20000, 32768)
+
+
+def _ephemeral_low() -> int:
+    """The lowest port the kernel hands out for outgoing connections and ``bind(0)``."""
+    try:
+        with open("/proc/sys/net/ipv4/ip_local_port_range") as f:
+            return int(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return FREE_PORT_RANGE[1]
+
+
+def free_port(tries: int = 64) -> int:
+    """A TCP port on 127.0.0.1 that is free right now (for tests and the local launcher).
+
+    Taken at random below the ephemeral range, where no outgoing connection or ``bind(0)`` (every
+    peer's ``DEFAULT_LISTEN``) can take it between this call and the caller's bind: a port the
+    kernel picked was once taken in that gap, and the reasoner started on it failed with
+    "Address already in use". Falls back to the kernel's pick.
+    """
+    import random
+
+    lo, hi = FREE_PORT_RANGE[0], min(FREE_PORT_RANGE[1], _ephemeral_low())
+    pick = random.SystemRandom()  # not the seeded global generator of a test or a run
+    for _ in range(tries if hi > lo else 0):
+        port = pick.randrange(lo, hi)
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])

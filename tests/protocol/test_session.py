@@ -119,3 +119,20 @@ def test_large_payloads_go_without_shared_memory() -> None:
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_free_port_is_below_the_ephemeral_range_and_bindable(monkeypatch) -> None:
+    import socket
+
+    import protocol.session as ps
+
+    ports = {free_port() for _ in range(20)}
+    low = ps._ephemeral_low()
+    assert all(ps.FREE_PORT_RANGE[0] <= p < min(ps.FREE_PORT_RANGE[1], low) for p in ports)
+    p = ports.pop()
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", p))  # free, as promised
+        # the range taken: the kernel's pick, still a free port
+        monkeypatch.setattr(ps, "FREE_PORT_RANGE", (p, p + 1))
+        q = free_port()
+        assert q != p and q > 0
