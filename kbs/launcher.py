@@ -47,9 +47,6 @@ FOLLOW_CONNECT_RETRY_MS = 50
 #: check only when the bus was idle never came in a busy run: a reasoner killed mid-run was
 #: blamed on the time budget 239 s later).
 CRASH_CHECK_S = 0.2
-#: Depth from which the trace names a robot contact (m): the sim's ``COLLISION_DEPTH``, from
-#: which a control period counts as a collision in ``collisions``.
-CONTACT_TRACE_M = 0.001
 #: Wall seconds the follower waits, after the controller's final status, for the decision on the
 #: last facts it saw. Status and decision come from two processes by two routes, so the status
 #: can overtake the run's last decision (about 1 run in 3); the journal must still have it.
@@ -703,13 +700,15 @@ class _Follower:
                 self.on_event(TraceEvent(self.sim_time, "theory", f"{ev.name} {ev.kind}"))
 
     def _trace_contacts(self, st: Any) -> None:
-        """A trace line the first time each pair of bodies is in contact deeper than the sim's
-        collision depth (``sim.world.COLLISION_DEPTH``), so a run that reports collisions says
-        what touched what and when; every pair's deepest depth stays in ``contacts``."""
+        """A trace line the first time each pair of bodies is in contact deeper than the
+        collision depth (``protocol.messages.COLLISION_DEPTH``, the sim's), so a run that reports
+        collisions says what touched what and when; each pair's deepest stays in ``contacts``."""
+        from protocol.messages import COLLISION_DEPTH
+
         for c in st.contacts:
             pair = (str(c.get("robot", "?")), str(c.get("other", "?")))
             depth = float(c.get("depth", 0.0))
-            if depth <= CONTACT_TRACE_M:
+            if depth <= COLLISION_DEPTH:
                 continue
             if pair not in self.contacts:
                 kind = "the other arm" if c.get("kind") == "self" else "the world"

@@ -72,6 +72,9 @@ def _finite(name: str, arr: np.ndarray, limit: float | None = None) -> None:
 MAX_CONTACTS = 1024
 MAX_DEPTH = 1.0
 CONTACT_KINDS = ("env", "self")
+#: A control period with a robot contact deeper than this counts as a collision (m): the sim's
+#: ``collisions`` measure and the launcher's trace of who touched what read the same figure.
+COLLISION_DEPTH = 0.001
 
 
 def _contacts(schema: str, contacts: list[dict[str, Any]]) -> None:

@@ -25,14 +25,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from protocol.messages import COLLISION_DEPTH
 from robots import RobotSpec
 from sim.config import PhysicsConfig
 from sim.containers import Container
 
 #: A command is refused when a speed exceeds this multiple of the joint's velocity limit.
 HUGE_FACTOR = 10.0
-#: A control period with a robot contact deeper than this counts as a collision (m).
-COLLISION_DEPTH = 0.001
 
 
 @dataclass
