@@ -289,6 +289,7 @@ class CollisionScene:
         b = self.candidates[:, 1]
         self._vs_scene = np.array([group[i] not in ROBOT_GROUPS for i in b], dtype=bool)
         self._fromto = np.zeros(6)
+        self._broad_phase_arrays()
         #: pairs the narrow phase measured in the last call (for the benchmark)
         self.checked = 0
         #: each candidate's safety distance: ``safety`` (d_s), or its distance at q0 less
@@ -300,11 +301,33 @@ class CollisionScene:
         if len(own_of) and self.safety.max() > 0:
             for dist, i, _ in self._measure(q0, float(self.safety.max())):
                 self.safety[i] = min(self.safety[i], dist - START_MARGIN)
+        # per-candidate and per-geom values as Python objects, read by close_pairs every tick
+        self._safety: list[float] = self.safety.tolist()
+        self._reach: list[float] = self.reach.tolist()
+        self._is_robot = [g in ROBOT_GROUPS for g in group]
 
     @property
     def pairs(self) -> int:
         """Candidate pairs the broad phase looks at each tick."""
         return len(self.candidates)
+
+    def _broad_phase_arrays(self) -> None:
+        """The broad phase's per-candidate arrays, gathered once (the candidates are fixed):
+        every tick then indexes only the geoms' poses, with the same numbers in the same order
+        as gathering them from ``candidates`` would give."""
+        a, b = self.candidates[:, 0], self.candidates[:, 1]
+        s = self._vs_scene
+        r = ~s
+        #: candidate indices against the scene, and robot-robot ones
+        self._s_idx, self._r_idx = np.flatnonzero(s), np.flatnonzero(r)
+        self._s_a, self._s_b = a[s], b[s]
+        self._s_half = self._half[b[s]]
+        self._s_ra = self._aabb_r[a[s]]
+        self._r_a, self._r_b = a[r], b[r]
+        self._r_sum = self._aabb_r[a[r]] + self._aabb_r[b[r]]
+        self._gap = np.empty(len(a))
+        #: (geom a, geom b) of each candidate as Python ints, for the narrow phase's loop
+        self._pairs = [(int(x), int(y)) for x, y in self.candidates]
 
     def _measure(self, q: np.ndarray, reach: float) -> list[tuple[float, int, np.ndarray]]:
         """(signed distance, candidate index, MuJoCo's fromto) of the candidate pairs nearer
@@ -317,44 +340,46 @@ class CollisionScene:
         if not len(self.candidates):
             self.checked = 0
             return []
-        a, b = self.candidates[:, 0], self.candidates[:, 1]
         xmat = d.geom_xmat.reshape(-1, 3, 3)
-        centre = d.geom_xpos + np.einsum("gij,gj->gi", xmat, self._aabb_c)
-        gap = np.empty(len(a))
-        s = self._vs_scene
-        local = np.einsum("pji,pj->pi", xmat[b[s]], centre[a[s]] - d.geom_xpos[b[s]])
-        excess = np.maximum(np.abs(local) - self._half[b[s]], 0.0)
-        gap[s] = np.linalg.norm(excess, axis=1) - self._aabb_r[a[s]]
-        r = ~s
-        gap[r] = np.linalg.norm(centre[a[r]] - centre[b[r]], axis=1)
-        gap[r] -= self._aabb_r[a[r]] + self._aabb_r[b[r]]
-        near = np.flatnonzero(gap < reach)
+        xpos = d.geom_xpos
+        centre = xpos + np.einsum("gij,gj->gi", xmat, self._aabb_c)
+        gap = self._gap
+        sb = self._s_b
+        local = np.einsum("pji,pj->pi", xmat[sb], centre[self._s_a] - xpos[sb])
+        excess = np.maximum(np.abs(local) - self._s_half, 0.0)
+        # the norms as np.linalg.norm(x, axis=1) computes them, without its checks
+        gap[self._s_idx] = np.sqrt(np.add.reduce(excess * excess, axis=1)) - self._s_ra
+        v = centre[self._r_a] - centre[self._r_b]
+        dist_r = np.sqrt(np.add.reduce(v * v, axis=1))
+        dist_r -= self._r_sum
+        gap[self._r_idx] = dist_r
+        near = np.flatnonzero(gap < reach).tolist()
         self.checked = len(near)
         found: list[tuple[float, int, np.ndarray]] = []
+        pairs, fromto, geom_distance = self._pairs, self._fromto, mujoco.mj_geomDistance
         for i in near:
-            ga, gb = int(a[i]), int(b[i])
-            dist = mujoco.mj_geomDistance(m, d, ga, gb, reach, self._fromto)
+            ga, gb = pairs[i]
+            dist = geom_distance(m, d, ga, gb, reach, fromto)
             if dist < reach:
-                found.append((float(dist), int(i), self._fromto.copy()))
+                found.append((float(dist), i, fromto.copy()))
         found.sort(key=lambda f: (f[0], f[1]))
         return found
 
     def close_pairs(self, q: np.ndarray) -> list[Proximity]:
         """The closest pairs (at most ``max_pairs``) nearer than the influence distance."""
-        found = [f for f in self._measure(q, self.influence) if f[0] < self.reach[f[1]]]
-        a, b = self.candidates[:, 0], self.candidates[:, 1]
+        reach = self._reach
+        found = [f for f in self._measure(q, self.influence) if f[0] < reach[f[1]]]
         d = self.data
         out = []
         for dist, i, ft in found[: self.max_pairs]:
-            ga, gb = int(a[i]), int(b[i])
+            ga, gb = self._pairs[i]
             p_a, p_b = ft[:3], ft[3:]
             v = p_a - p_b
-            norm = float(np.linalg.norm(v))
+            norm = math.sqrt(v.dot(v))  # np.linalg.norm's own sum, without its checks
             if norm < 1e-9:  # touching: the centres' direction
                 v = d.geom_xpos[ga] - d.geom_xpos[gb]
-                norm = float(np.linalg.norm(v)) or 1.0
+                norm = math.sqrt(v.dot(v)) or 1.0
             n = v / norm if dist >= 0 else -v / norm
-            robot_b = self.group[gb] in ROBOT_GROUPS
             R = d.geom_xmat[gb].reshape(3, 3)
             top = float(d.geom_xpos[gb][2] + np.abs(R[2]) @ self._half[gb])
             out.append(
@@ -364,14 +389,14 @@ class CollisionScene:
                     p_b=p_b,
                     n=n,
                     body_a=self.body_name[ga],
-                    body_b=self.body_name[gb] if robot_b else None,
+                    body_b=self.body_name[gb] if self._is_robot[gb] else None,
                     name_a=self.geom_name[ga],
                     name_b=self.geom_name[gb],
                     group_a=self.group[ga],
                     group_b=self.group[gb],
                     top_b=top,
-                    safety=float(self.safety[i]),
-                    influence=float(self.reach[i]),
+                    safety=self._safety[i],
+                    influence=reach[i],
                 )
             )
         return out

@@ -61,8 +61,8 @@ def collision_rows(
             fid = model.frame_id(body)
             frames[body] = (model.jacobian(fid), model.data.oMf[fid].translation)
         J, o = frames[body]
-        r = point - o
-        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        x, y, z = (point - o).tolist()  # floats: a list builds the matrix faster than scalars
+        skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
         return J[:3] - skew @ J[3:]
 
     for k, p in enumerate(pairs):
