@@ -21,7 +21,7 @@ from .syntax import DEFEATER, STRICT
 #: The engine names ``Options.engine`` takes: ``auto`` is the native one where it is built.
 ENGINES = ("auto", "python", "native")
 #: The core this Python side calls (native/Cargo.toml's version): an older build is not used.
-CORE_VERSION = "0.2.0"
+CORE_VERSION = "0.3.0"
 
 
 @functools.cache
@@ -41,6 +41,12 @@ def module() -> ModuleType | None:
         )
         return None
     return kbs_native
+
+
+def fact_intake() -> object | None:
+    """A new ``kbs_native.FactIntake`` (``reasoner/factstore.py``), or None without the core."""
+    core = module()
+    return core.FactIntake() if core is not None else None
 
 
 def available() -> bool:

@@ -314,26 +314,32 @@ class Theory:
         with old._demand_lock:
             given = old._store.given()
         with gc_paused():
-            store = FactStore(self._fact)
-            store.update(given)
+            store = self._new_store()
+            store.update(given, native=native.available())
             self._store = store
             for goals in list(old._demand_grounders):
                 self._demand(goals, store.counts())
 
+    def _new_store(self) -> FactStore:
+        """An empty fact store, with the compiled intake where the core is built."""
+        assert self.grounder is not None
+        return FactStore(self._fact, self.grounder.pids, native.fact_intake())
+
     def _demanded(
-        self, facts: list[str | Literal], goals: tuple[str, ...]
+        self, facts: list[str | Literal], goals: tuple[str, ...], compiled: bool
     ) -> tuple[list[tuple[str, tuple]], list[tuple[int, str, tuple[str, ...]]], Callable]:
         """Goal-directed grounding: (the kept facts, the instances, their places among ``facts``).
 
         The facts go into the theory's :class:`FactStore`, which applies only what changed since
         the last cycle; the few the goals demand come back out, in the order of their texts. Their
-        places (what an explanation cites) are found only if asked for.
+        places (what an explanation cites) are found only if asked for. ``compiled``: the changes
+        are found by the compiled intake (the native engine's), else in Python.
         """
         with self._demand_lock:  # the store is the last cycle's: one goal-directed call at a time
             store = self._store
             if store is None:
-                store = self._store = FactStore(self._fact)
-            store.update(facts)
+                store = self._store = self._new_store()
+            store.update(facts, native=compiled)
             dg = self._demand(goals, store.counts())
             instances, taken = dg.ground(store)
             distinct = store.distinct()
@@ -358,7 +364,8 @@ class Theory:
         instances: list[tuple[int, str, tuple[str, ...]]] = []
         fact_places: Callable[[], list[int]] | None = None
         if goals and self.grounder is not None and len(facts) >= demand_min_facts:
-            entries, instances, fact_places = self._demanded(facts, goals)
+            compiled = native.chosen(options) == "native"
+            entries, instances, fact_places = self._demanded(facts, goals, compiled)
         else:
             entries = list(dict(self._fact(f) for f in facts).items())  # distinct texts, in order
             if self.grounder is not None:

@@ -10,11 +10,13 @@ use std::io::BufWriter;
 use std::mem::ManuallyDrop;
 use std::os::unix::io::FromRawFd;
 
+use pyo3::ffi;
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
+use pyo3::types::{PyBytes, PyList, PyString, PyTuple};
 
 pub mod bulk;
 pub mod engine;
+pub mod intake;
 pub mod intern;
 pub mod scan;
 
@@ -190,12 +192,113 @@ fn bulk_load(
     }
 }
 
-/// The module: `kbs_native.infer`, the bulk path and the version of the core.
+/// The fact intake of goal-directed reasoning (`intake.rs`): `reasoner/factstore.py` hands it
+/// each cycle's list and applies only the changes it returns.
+#[pyclass(module = "kbs_native", name = "FactIntake")]
+struct PyIntake {
+    inner: intake::Intake,
+}
+
+/// UTF-8 the table holds (it only ever holds the bytes of a Python str).
+fn utf8(b: &[u8]) -> &str {
+    std::str::from_utf8(b).expect("the intake holds only UTF-8")
+}
+
+#[pymethods]
+impl PyIntake {
+    #[new]
+    fn new() -> Self {
+        PyIntake {
+            inner: intake::Intake::new(),
+        }
+    }
+
+    /// Hold exactly `facts` (a list of str, duplicates allowed): (the texts no longer given, the
+    /// new ones), both in text order; a new one is `(text, (canonical, signed predicate,
+    /// arguments))`, or `(text, None)` when the fast grammar does not read it (Python parses it).
+    /// None, and nothing changed, when `facts` is not a list of exact str.
+    fn update<'py>(
+        &mut self,
+        py: Python<'py>,
+        facts: &Bound<'py, PyAny>,
+    ) -> PyResult<Option<(Bound<'py, PyList>, Bound<'py, PyList>)>> {
+        let Ok(list) = facts.downcast::<PyList>() else {
+            return Ok(None);
+        };
+        let lp = list.as_ptr();
+        // borrowed items, no reference counts touched: the list is not changed while the GIL is
+        // held and no Python code runs here
+        let at = |i: usize| -> Option<&[u8]> {
+            // SAFETY: i < len; PyList_GetItem returns a borrowed reference the list keeps alive
+            unsafe {
+                let o = ffi::PyList_GetItem(lp, i as ffi::Py_ssize_t);
+                if o.is_null() || ffi::PyUnicode_CheckExact(o) == 0 {
+                    ffi::PyErr_Clear();
+                    return None;
+                }
+                let mut size: ffi::Py_ssize_t = 0;
+                let data = ffi::PyUnicode_AsUTF8AndSize(o, &mut size);
+                if data.is_null() {
+                    ffi::PyErr_Clear(); // a lone surrogate: Python's set takes it
+                    return None;
+                }
+                Some(std::slice::from_raw_parts(data.cast::<u8>(), size as usize))
+            }
+        };
+        let Some(changes) = self.inner.update_with(list.len(), at) else {
+            return Ok(None);
+        };
+        let dropped = PyList::new(
+            py,
+            changes.dropped.iter().map(|k| PyString::new(py, utf8(k))),
+        )?;
+        let added = PyList::empty(py);
+        let mut scratch = Vec::new();
+        let mut name = Vec::new();
+        for &i in &changes.added {
+            let given = list.get_item(i)?.downcast_into_exact::<PyString>()?;
+            let l = given.to_str()?.as_bytes();
+            let Some(f) = intake::parse_fact(l) else {
+                added.append((given, py.None()))?;
+                continue;
+            };
+            intake::canonical(l, &f, &mut scratch);
+            let canon = if scratch[..] == *l {
+                given.clone()
+            } else {
+                PyString::new(py, utf8(&scratch))
+            };
+            name.clear();
+            if f.neg {
+                name.push(b'-');
+            }
+            name.extend_from_slice(&l[f.name.0..f.name.1]);
+            let args = PyTuple::new(
+                py,
+                f.args.iter().map(|&(a, b)| PyString::new(py, utf8(&l[a..b]))),
+            )?;
+            added.append((given, (canon, PyString::new(py, utf8(&name)), args)))?;
+        }
+        Ok(Some((dropped, added)))
+    }
+
+    /// The texts held (the last update's, distinct), in no particular order.
+    fn given<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        PyList::new(py, self.inner.texts().map(|t| PyString::new(py, utf8(t))))
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+}
+
+/// The module: `kbs_native.infer`, the bulk path, the fact intake and the version of the core.
 #[pymodule]
 fn kbs_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(infer, m)?)?;
     m.add_function(wrap_pyfunction!(bulk_load, m)?)?;
     m.add_class::<PyBulk>()?;
+    m.add_class::<PyIntake>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
