@@ -51,7 +51,9 @@ const LOOKAHEAD: usize = 8;
 pub struct Intake {
     counts: TextMap<Box<[u8]>, u32>,
     arena: Vec<u8>,
-    ends: Vec<usize>,
+    ends: Vec<u32>,
+    /// the buffers of the cycle before, reused (a fresh megabyte a cycle costs page faults)
+    spare: (Vec<u8>, Vec<u32>),
 }
 
 /// What changed between two cycles: the new texts (indexes into the cycle's list, first
@@ -62,8 +64,8 @@ pub struct Changes {
 }
 
 #[inline]
-fn item<'a>(arena: &'a [u8], ends: &[usize], k: usize) -> &'a [u8] {
-    &arena[if k == 0 { 0 } else { ends[k - 1] }..ends[k]]
+fn item<'a>(arena: &'a [u8], ends: &[u32], k: usize) -> &'a [u8] {
+    &arena[if k == 0 { 0 } else { ends[k - 1] as usize }..ends[k] as usize]
 }
 
 impl Intake {
@@ -92,7 +94,8 @@ impl Intake {
     }
 
     /// Hold exactly the `n` texts `text(0..n)` (duplicates allowed) and say what changed since
-    /// the last call; None, and nothing changed, as soon as `text` gives None.
+    /// the last call; None, and nothing changed, as soon as `text` gives None or the list's
+    /// texts pass 4 GB.
     ///
     /// Byte order of UTF-8 is code point order, so the changes come in the order Python's
     /// `sorted` gives the same texts.
@@ -103,15 +106,19 @@ impl Intake {
     ) -> Option<Changes> {
         let (old, old_ends) = (&self.arena, &self.ends);
         let np = old_ends.len();
-        let mut arena = Vec::with_capacity(old.len() + old.len() / 8);
-        let mut ends = Vec::with_capacity(n);
+        let (mut arena, mut ends) = std::mem::take(&mut self.spare);
+        arena.clear();
+        ends.clear();
         let mut cur = 0usize; // the next place of the last list to compare with
         let mut new_at: Vec<usize> = Vec::new(); // items not found at the cursor
         let mut old_at: Vec<usize> = Vec::new(); // places of the last list passed over
         for i in 0..n {
-            let t = text(i)?;
+            let Some(t) = text(i).filter(|t| arena.len() + t.len() <= u32::MAX as usize) else {
+                self.spare = (arena, ends);
+                return None;
+            };
             arena.extend_from_slice(t);
-            ends.push(arena.len());
+            ends.push(arena.len() as u32);
             if cur < np && item(old, old_ends, cur) == t {
                 cur += 1;
                 continue;
@@ -157,8 +164,9 @@ impl Intake {
         }
         dropped.sort_unstable();
         added.sort_unstable_by(|&a, &b| item(&arena, &ends, a).cmp(item(&arena, &ends, b)));
-        self.arena = arena;
-        self.ends = ends;
+        let old = std::mem::replace(&mut self.arena, arena);
+        let old_ends = std::mem::replace(&mut self.ends, ends);
+        self.spare = (old, old_ends);
         Some(Changes { added, dropped })
     }
 }
