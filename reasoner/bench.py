@@ -24,6 +24,7 @@ cycle.
 from __future__ import annotations
 
 import argparse
+import gc
 import itertools
 import json
 import os
@@ -32,6 +33,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 FAMILIES = ("chain", "circle", "levels", "teams", "tree", "dag")
@@ -446,26 +449,48 @@ def run_clutter(
         scene = clutter_scene(n, rng)
         sets = [clutter_facts(scene, rng) for _ in range(cycles)]
         row: dict = {"objects": n, "facts_per_cycle": round(sum(map(len, sets)) / len(sets), 1)}
-        for mode, goals in (("whole", None), ("goals", ("P_", "Q_"))):
-            todo = sets if mode == "goals" or n < 40 else sets[: max(10, cycles // 10)]
-            # plans and caches, as a running loop has them
-            theory.reason(todo[0], opts, goals=goals)
-            cpu = []
-            rules = 0
-            for facts in todo:
-                c0 = time.thread_time()
-                res = theory.reason(facts, opts, goals=goals)
-                cpu.append(time.thread_time() - c0)
-                rules = max(rules, len(res.concl.heads))
-            cpu.sort()
-            row[mode] = {
-                "cycles": len(todo),
-                "ground_rules": rules,
-                "cpu_p50_ms": cpu[len(cpu) // 2] * 1e3,
-                "cpu_p99_ms": cpu[min(len(cpu) - 1, int(len(cpu) * 0.99))] * 1e3,
-            }
+        with _frozen():
+            _clutter_modes(theory, opts, sets, n, cycles, row)
         out.append(row)
     return out
+
+
+@contextmanager
+def _frozen() -> Iterator[None]:
+    """The bench's own precomputed fact lists out of the collector's sight while it measures.
+
+    200 cycles of 40,000 facts are 8 million references a full collection would traverse
+    inside some timed cycle (p99 at 100 objects: ~500 ms instead of ~80); a service holds one
+    cycle's list. What reasoning builds afterwards is collected as usual, and the frozen
+    objects go back to the collector after (nothing is leaked).
+    """
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
+def _clutter_modes(theory, opts, sets: list[list[str]], n: int, cycles: int, row: dict) -> None:
+    """The whole and the goal-directed figures of one scene size, into ``row``."""
+    for mode, goals in (("whole", None), ("goals", ("P_", "Q_"))):
+        todo = sets if mode == "goals" or n < 40 else sets[: max(10, cycles // 10)]
+        # plans and caches, as a running loop has them
+        theory.reason(todo[0], opts, goals=goals)
+        cpu = []
+        rules = 0
+        for facts in todo:
+            c0 = time.thread_time()
+            res = theory.reason(facts, opts, goals=goals)
+            cpu.append(time.thread_time() - c0)
+            rules = max(rules, len(res.concl.heads))
+        cpu.sort()
+        row[mode] = {
+            "cycles": len(todo),
+            "ground_rules": rules,
+            "cpu_p50_ms": cpu[len(cpu) // 2] * 1e3,
+            "cpu_p99_ms": cpu[min(len(cpu) - 1, int(len(cpu) * 0.99))] * 1e3,
+        }
 
 
 def run_control_cycle(cycles: int = 10000, seed: int = 7, engine: str = "auto") -> dict:
