@@ -291,7 +291,9 @@ mod tests {
         assert_eq!(canon(" - p ( a , b:c-d ) ").as_deref(), Some("-p(a,b:c-d)"));
         assert_eq!(canon("p()").as_deref(), Some("p"));
         assert_eq!(canon("-q").as_deref(), Some("-q"));
-        for bad in ["", "p(?x)", "p(a,)", "--p", "p(a)b", "p.q", "p(a)\n", "p(é)", "p(-a)"] {
+        for bad in [
+            "", "p(?x)", "p(a,)", "--p", "p(a)b", "p.q", "p(a)\n", "p(é)", "p(-a)",
+        ] {
             assert!(canon(bad).is_none(), "{bad}");
         }
     }
@@ -314,7 +316,11 @@ mod tests {
         let c = t.update(&[b"c", b"a"]);
         assert!(c.added.is_empty());
         assert_eq!(c.dropped, vec![Box::from(&b"d"[..])]);
-        assert_eq!(t.update_with(2, |i| (i == 0).then_some(&b"x"[..])).map(|_| ()), None);
+        assert_eq!(
+            t.update_with(2, |i| (i == 0).then_some(&b"x"[..]))
+                .map(|_| ()),
+            None
+        );
         let c = t.update(&[b"a"]); // the declined call changed nothing
         assert!(c.added.is_empty());
         assert_eq!(c.dropped, vec![Box::from(&b"c"[..])]);

@@ -1,8 +1,9 @@
 //! kbs_native: the compiled core of the kbs reasoner, loaded by `reasoner/native.py`.
 //!
-//! The linear inference (`reasoner/engine.py`'s `infer`), and the bulk path of `kbs reason
+//! The linear inference (`reasoner/engine.py`'s `infer`), the bulk path of `kbs reason
 //! FILES --json` (`bulk.rs`: scan, intern, infer and write the JSON with no Python object per
-//! rule, `reasoner/bulk.py` calls it). The pure-Python engine and scanner stay the reference
+//! rule, `reasoner/bulk.py` calls it) and the fact intake of goal-directed cycles (`intake.rs`,
+//! for `reasoner/factstore.py`). The pure-Python engine, scanner and store stay the reference
 //! every test compares them with.
 
 use std::fs::File;
@@ -275,7 +276,9 @@ impl PyIntake {
             name.extend_from_slice(&l[f.name.0..f.name.1]);
             let args = PyTuple::new(
                 py,
-                f.args.iter().map(|&(a, b)| PyString::new(py, utf8(&l[a..b]))),
+                f.args
+                    .iter()
+                    .map(|&(a, b)| PyString::new(py, utf8(&l[a..b]))),
             )?;
             added.append((given, (canon, PyString::new(py, utf8(&name)), args)))?;
         }
