@@ -722,6 +722,25 @@ def _wait_alive_pid(session: Any, reasoner: _Reasoner, timeout: float) -> bool:
     return ok and reasoner.proc is not None and reasoner.proc.poll() is None
 
 
+#: Reasoning-cycle statuses in phase "running" after a fault, the last one too, that show an
+#: episode the soak cut at its own budget was still going (about a second of 10 Hz cycles).
+RAN_ON_STATUSES = 10
+
+
+def _ran_on(result: RunResult, statuses: list[tuple[float, str, str]], wall: float) -> bool:
+    """The soak interrupted the episode at its own time budget while it still ran after ``wall``.
+
+    On a loaded machine one episode can outlast the whole soak's budget; such an episode did not
+    end abnormally because of a fault, so a survivable fault in it is judged by the loop's
+    statuses after it: at least ``RAN_ON_STATUSES`` "running" ones, and running at the end (a
+    stalled or stopped loop reports ``safe_stop``).
+    """
+    if result.ended != "interrupted":
+        return False
+    after = [ph for w, ph, _ in statuses if w >= wall]
+    return bool(after) and after[-1] == "running" and after.count("running") >= RAN_ON_STATUSES
+
+
 def _judge_fault(
     f: dict[str, Any],
     result: RunResult,
@@ -734,8 +753,8 @@ def _judge_fault(
     if not f["injected"]:
         out["verdict"] = "not injected"
         return out
-    normal_end = result.ended in ("done", "failed")
     kind, wall = f["kind"], f["wall"]
+    normal_end = result.ended in ("done", "failed") or _ran_on(result, statuses, wall)
     if kind in CRASH_FAULTS:
         ok = result.ended == "crashed" and result.crashed == CRASH_FAULTS[kind]
         out["verdict"] = "reported" if ok else "missed"

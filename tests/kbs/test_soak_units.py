@@ -169,3 +169,28 @@ def test_a_launcher_given_a_reasoner_endpoint_starts_only_the_sim_and_the_contro
     theirs._start(ep)
     assert set(theirs.procs) == {"sim", "controller"}
     assert all(cmd[cmd.index("--connect") + 1] == ep for cmd in started)
+
+
+def test_a_survivable_fault_in_an_episode_the_soak_cut_short_is_judged_by_the_loop() -> None:
+    from kbs.launcher import RunResult
+    from kbs.soak import RAN_ON_STATUSES, _judge_fault
+
+    class Swapped:
+        kind, name, version, diagnostics = "swapped", "pour", "v2", []
+
+    fault = {"kind": "good_swap", "at_s": 8.0, "injected": True, "wall": 100.0,
+             "reply": {"ok": True, "version": "v2", "diagnostics": []}}  # fmt: skip
+    events = [(101.0, Swapped())]
+    cut = RunResult("interrupted", {}, {}, 80.0, 200.0, [], [])
+    running = [(100.0 + 0.1 * k, "running", "") for k in range(RAN_ON_STATUSES)]
+    assert _judge_fault(fault, cut, running, events)["verdict"] == "survived"
+    # stopped safely at the end, or too few cycles after it: not shown to have run on
+    stopped = running + [(102.0, "safe_stop", "no decision")]
+    assert _judge_fault(fault, cut, stopped, events)["verdict"] == "missed"
+    assert _judge_fault(fault, cut, running[:3], events)["verdict"] == "missed"
+    # the statuses before the fault do not count
+    before = [(w - 50.0, ph, why) for w, ph, why in running]
+    assert _judge_fault(fault, cut, before, events)["verdict"] == "missed"
+    # a timeout is no excuse either
+    late = RunResult("timeout", {}, {}, 80.0, 200.0, [], [])
+    assert _judge_fault(fault, late, running, events)["verdict"] == "missed"
