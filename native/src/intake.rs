@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
 use crate::intern::hash;
-use crate::scan::lit;
+use crate::scan::{at, is_w, lit, term_end, ws};
 
 /// Hashes a byte string with `intern::hash` (the table's keys are `[u8]`, whose `Hash` writes
 /// the length and then the bytes in one `write`).
@@ -179,33 +179,6 @@ pub struct Fact {
     pub args: Vec<(usize, usize)>,
 }
 
-#[inline]
-fn is_w(b: u8) -> bool {
-    b.is_ascii_alphanumeric() || b == b'_'
-}
-
-#[inline]
-fn is_wd(b: u8) -> bool {
-    is_w(b) || b == b'.'
-}
-
-#[inline]
-fn at(l: &[u8], i: usize) -> u8 {
-    if i < l.len() {
-        l[i]
-    } else {
-        0
-    }
-}
-
-#[inline]
-fn ws(l: &[u8], mut i: usize) -> usize {
-    while i < l.len() && (l[i] == b' ' || l[i] == b'\t') {
-        i += 1;
-    }
-    i
-}
-
 /// The fact `syntax.parse_literal` reads from `l`, when `l` is one `_LIT` of the fast grammar
 /// between spaces or tabs (no variable); None for anything else, which Python then parses
 /// (with its diagnostics). On those texts the two agree: `tests/reasoner/test_intake.py`.
@@ -233,15 +206,7 @@ pub fn parse_fact(l: &[u8]) -> Option<Fact> {
         if l[k] != b')' {
             loop {
                 let a0 = k;
-                while is_wd(at(l, k)) {
-                    k += 1;
-                }
-                while matches!(at(l, k), b':' | b'-') && is_wd(at(l, k + 1)) {
-                    k += 1;
-                    while is_wd(at(l, k)) {
-                        k += 1;
-                    }
-                }
+                k = term_end(l, k);
                 args.push((a0, k));
                 k = ws(l, k);
                 if l[k] == b',' {

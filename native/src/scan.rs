@@ -34,17 +34,17 @@ pub enum Line {
 }
 
 #[inline]
-fn is_w(b: u8) -> bool {
+pub(crate) fn is_w(b: u8) -> bool {
     b.is_ascii_alphanumeric() || b == b'_'
 }
 
 #[inline]
-fn is_wd(b: u8) -> bool {
+pub(crate) fn is_wd(b: u8) -> bool {
     is_w(b) || b == b'.'
 }
 
 #[inline]
-fn ws(l: &[u8], mut i: usize) -> usize {
+pub(crate) fn ws(l: &[u8], mut i: usize) -> usize {
     while i < l.len() && (l[i] == b' ' || l[i] == b'\t') {
         i += 1;
     }
@@ -52,7 +52,7 @@ fn ws(l: &[u8], mut i: usize) -> usize {
 }
 
 #[inline]
-fn at(l: &[u8], i: usize) -> u8 {
+pub(crate) fn at(l: &[u8], i: usize) -> u8 {
     if i < l.len() {
         l[i]
     } else {
@@ -91,15 +91,7 @@ pub fn lit(l: &[u8], i: usize) -> Option<usize> {
         if !is_wd(at(l, k)) {
             return None;
         }
-        while is_wd(at(l, k)) {
-            k += 1;
-        }
-        while matches!(at(l, k), b':' | b'-') && is_wd(at(l, k + 1)) {
-            k += 1;
-            while is_wd(at(l, k)) {
-                k += 1;
-            }
-        }
+        k = term_end(l, k);
         k = ws(l, k);
         match at(l, k) {
             b',' => k = ws(l, k + 1),
@@ -107,6 +99,22 @@ pub fn lit(l: &[u8], i: usize) -> Option<usize> {
             _ => return None,
         }
     }
+}
+
+/// The end of the constant starting at `i`: `[\w.]+` runs joined by single `:` or `-`
+/// (`dfl:plastic_cup.n.wn.artifact`, `a-b`), as `syntax.py`'s term grammar reads them.
+#[inline]
+pub(crate) fn term_end(l: &[u8], mut k: usize) -> usize {
+    while is_wd(at(l, k)) {
+        k += 1;
+    }
+    while matches!(at(l, k), b':' | b'-') && is_wd(at(l, k + 1)) {
+        k += 1;
+        while is_wd(at(l, k)) {
+            k += 1;
+        }
+    }
+    k
 }
 
 /// Scan one line (its `#` comment already cut, no line break in it; `has_q`: a `?` in it);
