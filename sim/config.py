@@ -119,8 +119,14 @@ class ObstacleConfig:
     kind: str = choice("none", *OBSTACLES)
     bottle_radius: float = bounded(0.04, 0.01, 0.10, unit="m")
     bottle_height: float = bounded(0.25, 0.05, 0.50, unit="m")
-    #: 0.35, not half way: there the PR2's idle left arm stands in the bottle at seed 1's start
+    #: where on the line the bottle stands if it can: 0.35, not half way, where the PR2's idle
+    #: left arm stands at many starts
     bottle_at: float = bounded(0.35, 0.2, 0.8)
+    #: the least distance from the bottle to the robot's collision geoms and the held source at
+    #: the start pose: the bottle slides along its line (in ``bottle_step`` steps, nearest
+    #: ``bottle_at`` first, within bottle_at's bounds) to the first place that keeps it
+    bottle_clear: float = bounded(0.05, 0.0, 0.2, unit="m")
+    bottle_step: float = bounded(0.025, 0.005, 0.1)
     shelf_gap: float = bounded(0.12, 0.04, 0.30, unit="m")
     shelf_depth: float = bounded(0.30, 0.10, 0.50, unit="m")
     shelf_width: float = bounded(0.40, 0.10, 0.80, unit="m")

@@ -7,6 +7,8 @@ from __future__ import annotations
 import itertools
 import math
 import os
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -454,8 +456,19 @@ def tool_in_base(robot: RobotSpec, q: np.ndarray, frame: str) -> tuple[np.ndarra
     return d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()
 
 
-def compile_world(spec, info, physics: PhysicsConfig, q0: np.ndarray, settle: float = SETTLE_TIME):
-    """Compile, put the robot at ``q0``, let the loose bodies settle, and reset the clock."""
+def compile_world(
+    spec,
+    info,
+    physics: PhysicsConfig,
+    q0: np.ndarray,
+    settle: float = SETTLE_TIME,
+    place: Callable[[Any, Any], None] | None = None,
+):
+    """Compile, put the robot at ``q0``, let the loose bodies settle, and reset the clock.
+
+    ``place(model, data)``, if given, runs with the robot at ``q0`` before the settling: fixed
+    bodies placed against the robot's start pose (the ``between`` bottle).
+    """
     import mujoco
 
     from sim.world import World
@@ -474,6 +487,8 @@ def compile_world(spec, info, physics: PhysicsConfig, q0: np.ndarray, settle: fl
     world = World(model, data, info, physics)
     data.qpos[world.qadr] = q0
     mujoco.mj_forward(model, data)
+    if place is not None:
+        place(model, data)
     world.step(world.steps_per(settle))
     data.time = 0.0
     world.reset_leaks()

@@ -11,7 +11,10 @@ Placement (``sim.config.ObstacleConfig``), with the destination at ``dest`` (its
 centre) and the source's start ``src`` (its outer bottom centre), u the unit horizontal vector
 from the destination to the source:
 
-- between: the bottle's axis at dest + bottle_at (src - dest) on the table;
+- between: the bottle's axis at dest + f (src - dest) on the table, f = bottle_at where the
+  bottle is at least bottle_clear from the robot and the held source at the start pose, else
+  the nearest such f on the line (``clear_bottle``: the idle left arm of the PR2 stands on the
+  line at some starts, and a scene must not start in contact);
 - shelf: a board whose bottom face is shelf_gap above the destination's rim, from the
   destination's outer edge towards the source (along u) for shelf_depth, shelf_width across;
 - clutter: cups at angles 90, 180 and 270 degrees from u (more: evenly between), their walls
@@ -73,6 +76,9 @@ def add_obstacles(
     if cfg.kind == "between":
         p = dest_pos + cfg.bottle_at * (src_pos - dest_pos)
         b = body("obstacle_bottle", [p[0], p[1], table_top + cfg.bottle_height / 2])
+        # mocap: as fixed as any world body in the physics, but placeable after compiling
+        # (``clear_bottle``), where a world-welded body's pose is baked into the model
+        b.mocap = True
         geom(
             b,
             "obstacle_bottle",
@@ -121,3 +127,80 @@ def pair_with_held(spec, held_geoms: list[str], obstacle_geoms: list[str]) -> No
             p.condim = 1
             p.solref = ROBOT_CONTACT_SOLREF
             p.solimp = ROBOT_CONTACT_SOLIMP
+
+
+def line_fractions(cfg: ObstacleConfig) -> list[float]:
+    """Where on its line the bottle may stand, ``bottle_at`` first, then outwards in
+    ``bottle_step`` steps alternately nearer the destination and nearer the source, within the
+    bounds of ``bottle_at``."""
+    from dataclasses import fields
+
+    lo, hi = next(f for f in fields(ObstacleConfig) if f.name == "bottle_at").metadata["range"]
+    out = [cfg.bottle_at]
+    k = 1
+    while True:
+        more = [
+            f
+            for f in (cfg.bottle_at - k * cfg.bottle_step, cfg.bottle_at + k * cfg.bottle_step)
+            if lo - 1e-9 <= f <= hi + 1e-9
+        ]
+        if not more:
+            return out
+        out += more
+        k += 1
+
+
+def robot_geoms(model, held_bodies: list[str]) -> list[int]:
+    """Ids of the robot's collision geoms (whatever their contact bits: ``--no-robot-collisions``
+    keeps the shapes) and of the geoms of the held bodies."""
+    import mujoco
+
+    from sim.containers import ROBOT_COLLISION_GROUP
+
+    held = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in held_bodies}
+    return [
+        g
+        for g in range(model.ngeom)
+        if model.geom_group[g] == ROBOT_COLLISION_GROUP or int(model.geom_bodyid[g]) in held
+    ]
+
+
+def clear_bottle(
+    model, data, cfg: ObstacleConfig, dest_pos: np.ndarray, src_pos: np.ndarray, robot: list[int]
+) -> tuple[float, float]:
+    """Slide the ``between`` bottle along its line to the first fraction of
+    :func:`line_fractions` that keeps it ``bottle_clear`` from every geom in ``robot`` (ids: the
+    robot's collision geoms and the held source) at the pose ``data`` holds; if none does, to
+    the clearest. Moves the (mocap) body in ``data`` and ``model`` and runs the kinematics.
+
+    Returns (fraction, clearance in m).
+    """
+    import mujoco
+
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "obstacle_bottle")
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "obstacle_bottle")
+    mocap = int(model.body_mocapid[bid])
+    z = float(model.body_pos[bid][2])
+
+    def put(f: float) -> None:
+        p = dest_pos + f * (src_pos - dest_pos)
+        data.mocap_pos[mocap] = model.body_pos[bid] = [p[0], p[1], z]  # a reset keeps it
+
+    fromto = np.zeros(6)
+    reach = cfg.bottle_clear + 0.01
+    best = (cfg.bottle_at, -np.inf)
+    for f in line_fractions(cfg):
+        put(f)
+        mujoco.mj_kinematics(model, data)
+        clear = min(
+            (mujoco.mj_geomDistance(model, data, gid, g, reach, fromto) for g in robot),
+            default=reach,
+        )
+        if clear > best[1]:
+            best = (f, clear)
+        if clear >= cfg.bottle_clear:
+            break
+    f, clear = best
+    put(f)
+    mujoco.mj_forward(model, data)
+    return f, float(clear)

@@ -77,3 +77,41 @@ def test_obstacle_scenes_are_statics_and_the_theory_scene_is_unchanged(kind):
     assert any(n.startswith(("obstacle_", "clutter")) for n in names), names
     assert set(w.info.containers) == {"cup", "bowl"}  # no new role, no new container fact
     assert w.info.params["obstacles"] == kind
+
+
+def test_the_bottle_slides_along_its_line_off_the_idle_arm():
+    """At seed 9's start the PR2's left forearm stands where ``bottle_at`` puts the bottle (17 mm
+    deep before the bottle was placed against the start pose); it then stands further along the
+    same line, ``bottle_clear`` from the robot, and the scene starts with no contact."""
+    import mujoco
+
+    from sim.scenes import obstacles
+
+    cfg = default_config("pour", seed=9, obstacles=ObstacleConfig(kind="between"))
+    w = build_scene("pour", "pr2", cfg)
+    m, d = w.model, w.data
+    f, clear = w.info.params["bottle_at"], w.info.params["bottle_clear"]
+    assert f != cfg.obstacles.bottle_at and clear >= cfg.obstacles.bottle_clear
+    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "obstacle_bottle")
+    robot = obstacles.robot_geoms(m, ["cup"])
+    fromto = np.zeros(6)
+    least = min(mujoco.mj_geomDistance(m, d, gid, g, 1.0, fromto) for g in robot)
+    assert least == pytest.approx(clear, abs=1e-4)  # the params are rounded to 0.1 mm
+    # on the line from the destination to the source's start, at the fraction it reports
+    dest = d.xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "bowl")][:2]
+    to_src = d.xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "cup")][:2] - dest
+    to_bottle = d.geom_xpos[gid][:2] - dest
+    cross = to_src[0] * to_bottle[1] - to_src[1] * to_bottle[0]
+    assert abs(cross) / np.linalg.norm(to_src) < 0.01  # within 1 cm of the line
+    assert np.linalg.norm(to_bottle) / np.linalg.norm(to_src) == pytest.approx(f, abs=0.02)
+    assert w.contacts() == [] and w.measures()["collisions"] == 0.0
+    w.advance(0.5)
+    assert w.contacts() == []
+
+
+def test_line_fractions_start_at_bottle_at_and_go_outwards_within_bounds():
+    from sim.scenes.obstacles import line_fractions
+
+    fr = line_fractions(ObstacleConfig(kind="between", bottle_at=0.35, bottle_step=0.05))
+    assert fr[:5] == pytest.approx([0.35, 0.30, 0.40, 0.25, 0.45])
+    assert min(fr) >= 0.2 - 1e-9 and max(fr) <= 0.8 + 1e-9 and len(fr) == len(set(fr))
