@@ -164,6 +164,13 @@ class PourConfig:
     table_offset: float = bounded(0.0, -0.15, 0.15, unit="m")
     goal: int = bounded(40, 1, 400)
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
+    #: the PR2's idle left arm: "forward" (its joints at zero, straight out at shoulder height
+    #: over the table, where it stands near the destination or on the approach when the source
+    #: starts on the right: inside the shelf and the bottle at the start of 4 seeds in 10),
+    #: "raised" (its hand up at the side, ``sim.scenes.pour.IDLE_LEFT``, 7.5 cm or more from the
+    #: table and every obstacle), "auto": raised with obstacles, forward without (every table
+    #: so far ran forward; it stays so that their reruns compare)
+    idle_arm: str = choice("auto", "auto", "forward", "raised")
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,10 @@ from sim.world import SceneInfo, World
 #: table put a leg inside the base's hull at the start of one seed in four (seed 116: 146 mm)
 TABLE_HALF = (0.4, 2.0)
 TOOL_START = {"pr2": (0.6, -0.25, 0.9), "tiago": (0.6, -0.15, 0.9)}
+#: The idle left hand's tool frame target when ``idle_arm`` is raised, in the base frame: up at
+#: the side, 7.5 cm or more from the table, the shelf and the bottle and 12 cm from the right
+#: arm at the starts of seeds 1-10 (measured with ``mj_geomDistance`` on the hulls).
+IDLE_LEFT = {"pr2": (0.1, 0.55, 1.2)}
 
 
 def _containers(cfg: PourConfig) -> tuple[Container, Container]:
@@ -69,7 +73,12 @@ def build(robot: RobotSpec, cfg: PourConfig, physics: PhysicsConfig) -> World:
     source, dest = _containers(cfg)
     tool = robot.tool_frames["right"]
     start = np.array(TOOL_START[robot.name]) + np.array([0.0, 0.0, cfg.table_offset])
-    q_arm = common.arm_pose(robot, {"right": (start, np.eye(3))})
+    targets = {"right": (start, np.eye(3))}
+    raised = cfg.idle_arm == "raised" or (cfg.idle_arm == "auto" and cfg.obstacles.kind != "none")
+    if raised and robot.name in IDLE_LEFT:
+        left = np.array(IDLE_LEFT[robot.name]) + np.array([0.0, 0.0, cfg.table_offset])
+        targets["left"] = (left, np.eye(3))
+    q_arm = common.arm_pose(robot, targets)
     q_arm, attach = common.neutral_wrist(robot, q_arm, "right")
     tool_pos, _ = common.tool_in_base(robot, q_arm, tool)
 
@@ -132,6 +141,7 @@ def build(robot: RobotSpec, cfg: PourConfig, physics: PhysicsConfig) -> World:
             "goal": cfg.goal,
             "side": side,
             "start_distance": dist,
+            "idle_arm": "raised" if "left" in targets else "forward",
             "table": {"center": [0.0, 0.0], "half": list(TABLE_HALF), "top": table_top},
         }
         | ({"obstacles": cfg.obstacles.kind} if blocks else {}),

@@ -80,14 +80,17 @@ def test_obstacle_scenes_are_statics_and_the_theory_scene_is_unchanged(kind):
 
 
 def test_the_bottle_slides_along_its_line_off_the_idle_arm():
-    """At seed 9's start the PR2's left forearm stands where ``bottle_at`` puts the bottle (17 mm
-    deep before the bottle was placed against the start pose); it then stands further along the
-    same line, ``bottle_clear`` from the robot, and the scene starts with no contact."""
+    """At seed 9's start the PR2's left forearm, held forward, stands where ``bottle_at`` puts the
+    bottle (17 mm deep before the bottle was placed against the start pose); it then stands
+    further along the same line, ``bottle_clear`` from the robot, and the scene starts with no
+    contact."""
     import mujoco
 
     from sim.scenes import obstacles
 
-    cfg = default_config("pour", seed=9, obstacles=ObstacleConfig(kind="between"))
+    cfg = default_config(
+        "pour", seed=9, obstacles=ObstacleConfig(kind="between"), idle_arm="forward"
+    )
     w = build_scene("pour", "pr2", cfg)
     m, d = w.model, w.data
     f, clear = w.info.params["bottle_at"], w.info.params["bottle_clear"]
@@ -115,3 +118,45 @@ def test_line_fractions_start_at_bottle_at_and_go_outwards_within_bounds():
     fr = line_fractions(ObstacleConfig(kind="between", bottle_at=0.35, bottle_step=0.05))
     assert fr[:5] == pytest.approx([0.35, 0.30, 0.40, 0.25, 0.45])
     assert min(fr) >= 0.2 - 1e-9 and max(fr) <= 0.8 + 1e-9 and len(fr) == len(set(fr))
+
+
+@pytest.mark.parametrize("kind", ["between", "shelf", "clutter"])
+def test_with_obstacles_the_idle_arm_is_raised_clear_of_them(kind):
+    """Held forward, the idle left arm stood inside the shelf (59 mm) and the bottle at the
+    start of seeds 4, 6, 9 and 10; raised (``idle_arm`` auto), it starts 5 cm or more from the
+    table and every obstacle, and no robot geom starts in one."""
+    import mujoco
+
+    from sim.scenes import obstacles
+
+    for seed in (4, 9):
+        w = build_scene(
+            "pour", "pr2", default_config("pour", seed=seed, obstacles=ObstacleConfig(kind=kind))
+        )
+        m, d = w.model, w.data
+        assert w.info.params["idle_arm"] == "raised"
+        robot = obstacles.robot_geoms(m, ["cup"])
+        body = [
+            mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g]))
+            for g in range(m.ngeom)
+        ]
+        left = [g for g in robot if body[g].startswith("l_")]
+        statics = [
+            g for g in range(m.ngeom) if body[g] == "table" or body[g].startswith("obstacle_")
+        ]
+        assert any(body[g].startswith("obstacle_") for g in statics)
+        fromto = np.zeros(6)
+        assert (
+            min(mujoco.mj_geomDistance(m, d, a, b, 1.0, fromto) for a in left for b in statics)
+            >= 0.05
+        )
+        blocks = [g for g in statics if body[g].startswith("obstacle_")]
+        assert (
+            min(mujoco.mj_geomDistance(m, d, a, b, 1.0, fromto) for a in robot for b in blocks)
+            > 0.0
+        )
+
+
+def test_without_obstacles_the_idle_arm_stays_forward_as_the_tables_ran():
+    w = build_scene("pour", "pr2", default_config("pour", seed=4))
+    assert w.info.params["idle_arm"] == "forward"
