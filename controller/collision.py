@@ -25,6 +25,12 @@ the destination's rim when it pours); a hand is never checked against the object
    (centre c_a, radius r_a); against a scene shape, a box or the box around a cylinder
    (centre c_b, rotation R_b, half sizes h_b), the bound is |max(|R_b^T (c_a - c_b)| - h_b, 0)|
    - r_a; between two robot shapes, |c_a - c_b| - r_a - r_b;
+   and the temporal bound: the pair's last distance (or last bound) less how far either shape
+   can have moved since (its sphere's centre's displacement plus 2 sin(theta/2) r for a
+   rotation by theta); a pair is measured only when both bounds are under d_i (a pair found
+   beyond d_i is measured once more up to d_i + 0.2 m for that bound), so the answers are the
+   same as measuring every pair the spheres leave, with ~8 narrow phases a tick instead of ~26
+   (the bench);
 3. the narrow phase for the pairs left: ``mj_geomDistance`` (GJK on the hulls), the signed
    distance d and the witness points p_a (on the robot side) and p_b;
 4. the ``max_pairs`` closest pairs with d < d_i, as :class:`Proximity` (d, the points, the unit
@@ -53,6 +59,11 @@ GROUPS = ("right_arm", "left_arm", "body", "held", "statics", "containers")
 ROBOT_GROUPS = ("right_arm", "left_arm", "body", "held")
 #: How much nearer than its start distance a pair that starts inside d_s may come (m).
 START_MARGIN = 0.005
+#: How far beyond the reach a pair's lower bound must be for its narrow phase to be skipped (m):
+#: well above GJK's tolerance, so a skipped pair is one ``mj_geomDistance`` puts beyond it too.
+_SKIP_MARGIN = 1.0e-4
+#: How far beyond the reach a pair found farther is measured, for its temporal bound (m).
+_LOOKAHEAD = 0.2
 #: MuJoCo's URDF import puts collision geoms in group 0 and visuals in group 1.
 _COLLISION_GROUP = 0
 
@@ -289,6 +300,7 @@ class CollisionScene:
         b = self.candidates[:, 1]
         self._vs_scene = np.array([group[i] not in ROBOT_GROUPS for i in b], dtype=bool)
         self._fromto = np.zeros(6)
+        self._scratch = np.zeros(6)
         self._broad_phase_arrays()
         #: pairs the narrow phase measured in the last call (for the benchmark)
         self.checked = 0
@@ -325,7 +337,13 @@ class CollisionScene:
         self._s_ra = self._aabb_r[a[s]]
         self._r_a, self._r_b = a[r], b[r]
         self._r_sum = self._aabb_r[a[r]] + self._aabb_r[b[r]]
+        self._cand_a, self._cand_b = a.copy(), b.copy()
         self._gap = np.empty(len(a))
+        #: each candidate's last lower bound of its distance, and the geoms' bounding-sphere
+        #: centres and rotations when it was taken (the temporal bound, ``_measure``)
+        self._lb = np.full(len(a), -np.inf)
+        self._prev_centre: np.ndarray | None = None
+        self._prev_xmat: np.ndarray | None = None
         #: (geom a, geom b) of each candidate as Python ints, for the narrow phase's loop
         self._pairs = [(int(x), int(y)) for x, y in self.candidates]
 
@@ -353,15 +371,33 @@ class CollisionScene:
         dist_r = np.sqrt(np.add.reduce(v * v, axis=1))
         dist_r -= self._r_sum
         gap[self._r_idx] = dist_r
-        near = np.flatnonzero(gap < reach).tolist()
+        # the temporal bound: no point of a geom moved farther than its sphere's centre did
+        # plus the rotation's 2 sin(theta/2) = sqrt(3 - tr(R0^T R)) times the sphere's radius
+        xm = d.geom_xmat
+        if self._prev_centre is not None:
+            dc = centre - self._prev_centre
+            turn = np.sqrt(np.maximum(3.0 - np.add.reduce(xm * self._prev_xmat, axis=1), 0.0))
+            move = np.sqrt(np.add.reduce(dc * dc, axis=1)) + turn * self._aabb_r
+            lb = self._lb - (move[self._cand_a] + move[self._cand_b])
+            np.maximum(lb, gap, out=lb)
+        else:
+            lb = gap.copy()
+        self._prev_centre, self._prev_xmat = centre, xm.copy()
+        # skipped: a pair that the broad phase or the temporal bound puts beyond reach
+        near = np.flatnonzero((gap < reach) & (lb < reach + _SKIP_MARGIN)).tolist()
         self.checked = len(near)
         found: list[tuple[float, int, np.ndarray]] = []
         pairs, fromto, geom_distance = self._pairs, self._fromto, mujoco.mj_geomDistance
+        scratch = self._scratch
         for i in near:
             ga, gb = pairs[i]
             dist = geom_distance(m, d, ga, gb, reach, fromto)
             if dist < reach:
+                lb[i] = dist
                 found.append((float(dist), i, fromto.copy()))
+            else:  # farther: how much (a second query, so the first stays the one it was)
+                lb[i] = geom_distance(m, d, ga, gb, reach + _LOOKAHEAD, scratch)
+        self._lb = lb
         found.sort(key=lambda f: (f[0], f[1]))
         return found
 

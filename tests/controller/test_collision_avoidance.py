@@ -206,3 +206,40 @@ def test_a_pairs_own_distances_must_fit_the_tasks():
                 ["right_arm", "containers", 0.01]):  # fmt: skip
         with pytest.raises(ValueError, match=r"\[collision\]\.pairs"):
             _avoidance({"pairs": [bad]}, "t")
+
+
+def test_the_broad_phase_bounds_never_exceed_the_true_distance(pr2, start_q):
+    """The broad phase skips a pair's narrow phase when a lower bound of its distance (its
+    bounding sphere against the scene box, or the last tick's distance less how far either
+    shape can have moved since) is beyond the influence distance. On a random walk with small
+    steps and jumps, every candidate's bound stays at or under its true distance
+    (``mj_geomDistance`` unbounded), and the close pairs are exactly those found measuring every
+    pair the bounding spheres leave (the temporal bound reset before each call)."""
+    import mujoco
+
+    pairs = load_task("pour").collision.pairs
+    scene, objects, _ = _scene(pr2, start_q, obstacle=True)
+    cs = CollisionScene(pr2.description, scene, objects, start_q, pairs, 0.1, 16, (), 0.03)
+    ref = CollisionScene(pr2.description, scene, objects, start_q, pairs, 0.1, 16, (), 0.03)
+    m, d = cs.model, cs.data
+    rng = np.random.default_rng(7)
+    lo, hi = pr2.q_lower, pr2.q_upper
+    q = start_q.copy()
+    skipped = 0
+    for k in range(300):
+        if k % 50 == 49:  # a jump
+            q = np.clip(start_q + rng.normal(0.0, 0.3, q.size), lo, hi)
+        else:
+            q = np.clip(q + rng.normal(0.0, 0.01, q.size), lo, hi)
+        got = cs.close_pairs(q)
+        ref._prev_centre = None  # the broad phase's spheres alone
+        want = ref.close_pairs(q)
+        assert [(p.d, p.name_a, p.name_b) for p in got] == [(p.d, p.name_a, p.name_b) for p in want]
+        for p, w in zip(got, want, strict=True):
+            assert np.array_equal(p.p_a, w.p_a) and np.array_equal(p.n, w.n)
+        skipped += ref.checked - cs.checked
+        ft = np.zeros(6)
+        for i, (ga, gb) in enumerate(cs._pairs):
+            true = mujoco.mj_geomDistance(m, d, ga, gb, 10.0, ft)
+            assert cs._lb[i] <= true + 1e-9, (k, cs.geom_name[ga], cs.geom_name[gb])
+    assert skipped > 0  # the temporal bound did skip narrow phases
