@@ -20,17 +20,17 @@ the destination's rim when it pours); a hand is never checked against the object
 :meth:`CollisionScene.close_pairs` runs, per tick:
 
 1. ``mj_kinematics`` at the tick's joint positions (the same tree as pinocchio's: one URDF);
-2. the broad phase, for every candidate pair of geoms at once, a lower bound of their distance
-   against the influence distance d_i: each robot shape is the sphere around its bounding box
-   (centre c_a, radius r_a); against a scene shape, a box or the box around a cylinder
-   (centre c_b, rotation R_b, half sizes h_b), the bound is |max(|R_b^T (c_a - c_b)| - h_b, 0)|
-   - r_a; between two robot shapes, |c_a - c_b| - r_a - r_b;
-   and the temporal bound: the pair's last distance (or last bound) less how far either shape
-   can have moved since (its sphere's centre's displacement plus 2 sin(theta/2) r for a
-   rotation by theta); a pair is measured only when both bounds are under d_i (a pair found
-   beyond d_i is measured once more up to d_i + 0.2 m for that bound), so the answers are the
-   same as measuring every pair the spheres leave, with ~8 narrow phases a tick instead of ~26
-   (the bench);
+2. the broad phase, a lower bound of every candidate pair's distance against the influence
+   distance d_i. At the first call, bounding spheres: each robot shape is the sphere around its
+   bounding box (centre c_a, radius r_a); against a scene shape, a box or the box around a
+   cylinder (centre c_b, rotation R_b, half sizes h_b), the bound is
+   |max(|R_b^T (c_a - c_b)| - h_b, 0)| - r_a; between two robot shapes, |c_a - c_b| - r_a - r_b.
+   Afterwards, the temporal bound: the pair's last bound or distance less how far either shape
+   can have moved since (its sphere centre's displacement plus 2 sin(theta/2) r_a for a
+   rotation by theta), a handful of operations on the 35 shapes instead of the 228 pairs; a
+   pair found beyond d_i is measured once more up to d_i + 0.2 m for that bound. A pair is
+   measured only when its bound is under d_i, so the answers are the same as measuring every
+   pair the spheres leave, with ~8 narrow phases a tick instead of ~26 (the bench);
 3. the narrow phase for the pairs left: ``mj_geomDistance`` (GJK on the hulls), the signed
    distance d and the witness points p_a (on the robot side) and p_b;
 4. the ``max_pairs`` closest pairs with d < d_i, as :class:`Proximity` (d, the points, the unit
@@ -317,6 +317,14 @@ class CollisionScene:
         self._safety: list[float] = self.safety.tolist()
         self._reach: list[float] = self.reach.tolist()
         self._is_robot = [g in ROBOT_GROUPS for g in group]
+        #: the top of each scene shape (world z of its bounding box's highest point): fixed
+        d = self.data
+        mujoco.mj_kinematics(m, d)  # the scene's shapes are where they are at any q
+        self._top: dict[int, float] = {}
+        for g in range(m.ngeom):
+            if not self._is_robot[g]:
+                R = d.geom_xmat[g].reshape(3, 3)
+                self._top[g] = float(d.geom_xpos[g][2] + np.abs(R[2]) @ self._half[g])
 
     @property
     def pairs(self) -> int:
@@ -338,7 +346,6 @@ class CollisionScene:
         self._r_a, self._r_b = a[r], b[r]
         self._r_sum = self._aabb_r[a[r]] + self._aabb_r[b[r]]
         self._cand_a, self._cand_b = a.copy(), b.copy()
-        self._gap = np.empty(len(a))
         #: each candidate's last lower bound of its distance, and the geoms' bounding-sphere
         #: centres and rotations when it was taken (the temporal bound, ``_measure``)
         self._lb = np.full(len(a), -np.inf)
@@ -346,6 +353,21 @@ class CollisionScene:
         self._prev_xmat: np.ndarray | None = None
         #: (geom a, geom b) of each candidate as Python ints, for the narrow phase's loop
         self._pairs = [(int(x), int(y)) for x, y in self.candidates]
+
+    def _spheres(self, centre: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+        """Every candidate's bounding-sphere lower bound of its distance (module doc, 2)."""
+        xpos = self.data.geom_xpos
+        gap = np.empty(len(self.candidates))
+        sb = self._s_b
+        local = np.einsum("pji,pj->pi", xmat[sb], centre[self._s_a] - xpos[sb])
+        excess = np.maximum(np.abs(local) - self._s_half, 0.0)
+        # the norms as np.linalg.norm(x, axis=1) computes them, without its checks
+        gap[self._s_idx] = np.sqrt(np.add.reduce(excess * excess, axis=1)) - self._s_ra
+        v = centre[self._r_a] - centre[self._r_b]
+        dist_r = np.sqrt(np.add.reduce(v * v, axis=1))
+        dist_r -= self._r_sum
+        gap[self._r_idx] = dist_r
+        return gap
 
     def _measure(self, q: np.ndarray, reach: float) -> list[tuple[float, int, np.ndarray]]:
         """(signed distance, candidate index, MuJoCo's fromto) of the candidate pairs nearer
@@ -358,33 +380,21 @@ class CollisionScene:
         if not len(self.candidates):
             self.checked = 0
             return []
-        xmat = d.geom_xmat.reshape(-1, 3, 3)
-        xpos = d.geom_xpos
-        centre = xpos + np.einsum("gij,gj->gi", xmat, self._aabb_c)
-        gap = self._gap
-        sb = self._s_b
-        local = np.einsum("pji,pj->pi", xmat[sb], centre[self._s_a] - xpos[sb])
-        excess = np.maximum(np.abs(local) - self._s_half, 0.0)
-        # the norms as np.linalg.norm(x, axis=1) computes them, without its checks
-        gap[self._s_idx] = np.sqrt(np.add.reduce(excess * excess, axis=1)) - self._s_ra
-        v = centre[self._r_a] - centre[self._r_b]
-        dist_r = np.sqrt(np.add.reduce(v * v, axis=1))
-        dist_r -= self._r_sum
-        gap[self._r_idx] = dist_r
-        # the temporal bound: no point of a geom moved farther than its sphere's centre did
-        # plus the rotation's 2 sin(theta/2) = sqrt(3 - tr(R0^T R)) times the sphere's radius
         xm = d.geom_xmat
-        if self._prev_centre is not None:
+        xmat = xm.reshape(-1, 3, 3)
+        centre = d.geom_xpos + np.einsum("gij,gj->gi", xmat, self._aabb_c)
+        if self._prev_centre is None:  # the first call: the bounding spheres
+            lb = self._spheres(centre, xmat)
+        else:
+            # the temporal bound: no point of a geom moved farther than its sphere's centre
+            # did plus the rotation's 2 sin(theta/2) = sqrt(3 - tr(R0^T R)) times its radius
             dc = centre - self._prev_centre
             turn = np.sqrt(np.maximum(3.0 - np.add.reduce(xm * self._prev_xmat, axis=1), 0.0))
             move = np.sqrt(np.add.reduce(dc * dc, axis=1)) + turn * self._aabb_r
             lb = self._lb - (move[self._cand_a] + move[self._cand_b])
-            np.maximum(lb, gap, out=lb)
-        else:
-            lb = gap.copy()
         self._prev_centre, self._prev_xmat = centre, xm.copy()
-        # skipped: a pair that the broad phase or the temporal bound puts beyond reach
-        near = np.flatnonzero((gap < reach) & (lb < reach + _SKIP_MARGIN)).tolist()
+        # skipped: a pair whose bound puts it beyond reach
+        near = np.flatnonzero(lb < reach + _SKIP_MARGIN).tolist()
         self.checked = len(near)
         found: list[tuple[float, int, np.ndarray]] = []
         pairs, fromto, geom_distance = self._pairs, self._fromto, mujoco.mj_geomDistance
@@ -407,6 +417,7 @@ class CollisionScene:
         found = [f for f in self._measure(q, self.influence) if f[0] < reach[f[1]]]
         d = self.data
         out = []
+        names, bodies, groups, is_robot = self.geom_name, self.body_name, self.group, self._is_robot
         for dist, i, ft in found[: self.max_pairs]:
             ga, gb = self._pairs[i]
             p_a, p_b = ft[:3], ft[3:]
@@ -416,20 +427,22 @@ class CollisionScene:
                 v = d.geom_xpos[ga] - d.geom_xpos[gb]
                 norm = math.sqrt(v.dot(v)) or 1.0
             n = v / norm if dist >= 0 else -v / norm
-            R = d.geom_xmat[gb].reshape(3, 3)
-            top = float(d.geom_xpos[gb][2] + np.abs(R[2]) @ self._half[gb])
+            top = self._top.get(gb)
+            if top is None:  # a robot shape: where it is now
+                R = d.geom_xmat[gb].reshape(3, 3)
+                top = float(d.geom_xpos[gb][2] + np.abs(R[2]) @ self._half[gb])
             out.append(
                 Proximity(
                     d=dist,
                     p_a=p_a,
                     p_b=p_b,
                     n=n,
-                    body_a=self.body_name[ga],
-                    body_b=self.body_name[gb] if self._is_robot[gb] else None,
-                    name_a=self.geom_name[ga],
-                    name_b=self.geom_name[gb],
-                    group_a=self.group[ga],
-                    group_b=self.group[gb],
+                    body_a=bodies[ga],
+                    body_b=bodies[gb] if is_robot[gb] else None,
+                    name_a=names[ga],
+                    name_b=names[gb],
+                    group_a=groups[ga],
+                    group_b=groups[gb],
                     top_b=top,
                     safety=self._safety[i],
                     influence=reach[i],

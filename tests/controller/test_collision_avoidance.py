@@ -209,9 +209,9 @@ def test_a_pairs_own_distances_must_fit_the_tasks():
 
 
 def test_the_broad_phase_bounds_never_exceed_the_true_distance(pr2, start_q):
-    """The broad phase skips a pair's narrow phase when a lower bound of its distance (its
-    bounding sphere against the scene box, or the last tick's distance less how far either
-    shape can have moved since) is beyond the influence distance. On a random walk with small
+    """The broad phase skips a pair's narrow phase when a lower bound of its distance (at the
+    first call its bounding sphere against the scene box, then the last tick's distance or
+    bound less how far either shape can have moved since) is beyond the influence distance. On a random walk with small
     steps and jumps, every candidate's bound stays at or under its true distance
     (``mj_geomDistance`` unbounded), and the close pairs are exactly those found measuring every
     pair the bounding spheres leave (the temporal bound reset before each call)."""
@@ -230,7 +230,7 @@ def test_the_broad_phase_bounds_never_exceed_the_true_distance(pr2, start_q):
         if k % 50 == 49:  # a jump
             q = np.clip(start_q + rng.normal(0.0, 0.3, q.size), lo, hi)
         else:
-            q = np.clip(q + rng.normal(0.0, 0.01, q.size), lo, hi)
+            q = np.clip(q + rng.normal(0.0, 0.002, q.size), lo, hi)  # ~0.1 rad/s a joint
         got = cs.close_pairs(q)
         ref._prev_centre = None  # the broad phase's spheres alone
         want = ref.close_pairs(q)
@@ -242,4 +242,4 @@ def test_the_broad_phase_bounds_never_exceed_the_true_distance(pr2, start_q):
         for i, (ga, gb) in enumerate(cs._pairs):
             true = mujoco.mj_geomDistance(m, d, ga, gb, 10.0, ft)
             assert cs._lb[i] <= true + 1e-9, (k, cs.geom_name[ga], cs.geom_name[gb])
-    assert skipped > 0  # the temporal bound did skip narrow phases
+    assert skipped > 0  # fewer narrow phases than the spheres alone, jumps included
