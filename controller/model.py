@@ -49,6 +49,8 @@ class RobotModel:
         self.tool_frames = {arm: self.frame_id(f) for arm, f in spec.tool_frames.items()}
         self._q = np.zeros(n)
         self._jacobians_ready = False
+        #: frame -> its 6 x nv Jacobian since the last :meth:`update` (tasks and dampers share it)
+        self._frame_jacobians: dict[int, np.ndarray] = {}
 
     @property
     def nv(self) -> int:
@@ -82,10 +84,20 @@ class RobotModel:
         self._q[self.index] = q
         pin.computeJointJacobians(self.model, self.data, self._q)
         pin.updateFramePlacements(self.model, self.data)
+        self._frame_jacobians.clear()
 
     def placement(self, frame: int) -> pin.SE3:
         """World placement of a frame after :meth:`update` (a copy: later updates leave it be)."""
         return pin.SE3(self.data.oMf[frame])
+
+    def frame_jacobian(self, frame: int) -> np.ndarray:
+        """The 6 x nv Jacobian of a frame's origin (world axes, command order) after
+        :meth:`update`, computed once per update: read it, never write it."""
+        J = self._frame_jacobians.get(frame)
+        if J is None:
+            J = pin.getFrameJacobian(self.model, self.data, frame, pin.LOCAL_WORLD_ALIGNED)
+            J = self._frame_jacobians[frame] = J[:, self.index]
+        return J
 
     def jacobian(self, frame: int, point: np.ndarray | None = None) -> np.ndarray:
         """6 x nv Jacobian of a frame (or of a point rigidly attached to it) in world axes.
@@ -94,8 +106,7 @@ class RobotModel:
         velocity, both in world coordinates; columns are in command order. For a point p fixed on
         the frame's body, v_p = v_o + w x (p - o), so J_p = [J_v - [p - o]x J_w ; J_w].
         """
-        J = pin.getFrameJacobian(self.model, self.data, frame, pin.LOCAL_WORLD_ALIGNED)
-        J = J[:, self.index]
+        J = self.frame_jacobian(frame).copy()
         if point is not None:
             r = np.asarray(point, dtype=float) - self.data.oMf[frame].translation
             skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
