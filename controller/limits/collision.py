@@ -47,30 +47,42 @@ def collision_rows(
     speed: float,
     slack_weight: float,
 ) -> InequalityRows:
-    """One velocity-damper row per pair (see the module docstring)."""
+    """One velocity-damper row per pair (see the module docstring).
+
+    For a point p on a body with origin o, n^T J(p) = n^T (J_v - [p - o]x J_w)
+    = n^T J_v + ((p - o) x n)^T J_w: each row is a 6-vector w = (n, (p - o) x n) per body it
+    involves (negated for the b side) times that body's 6 x nv Jacobian, so all rows are one
+    product W J of the rows' weights (k x 6 per body) and the bodies' Jacobians stacked."""
     if not 0.0 <= safety < influence:
         raise ValueError(f"need 0 <= safety < influence, got {safety}, {influence}")
-    n = model.nv
-    C = np.zeros((len(pairs), n))
-    lower = np.zeros(len(pairs))
-    frames: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # one Jacobian per body and tick
-
-    def point_rows(body: str, point: np.ndarray) -> np.ndarray:
-        """n-free linear Jacobian of a point on ``body``: J_v - [p - o]x J_w."""
-        if body not in frames:
-            fid = model.frame_id(body)
-            frames[body] = (model.jacobian(fid), model.data.oMf[fid].translation)
-        J, o = frames[body]
-        x, y, z = (point - o).tolist()  # floats: a list builds the matrix faster than scalars
-        skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-        return J[:3] - skew @ J[3:]
-
-    for k, p in enumerate(pairs):
-        J = point_rows(p.body_a, p.p_a)
-        if p.body_b is not None:
-            J = J - point_rows(p.body_b, p.p_b)
-        C[k] = p.n @ J
+    nv = model.nv
+    k = len(pairs)
+    if not k:
+        return InequalityRows(C=np.zeros((0, nv)), lower=np.zeros(0), slack_weight=np.zeros(0))
+    # Python floats throughout (a handful of pairs: numpy's per-call cost would dominate)
+    bodies: dict[str, int] = {}  # body -> its block of six columns in W
+    origins: list[list[float]] = []
+    terms: list[tuple[int, int, list[float]]] = []
+    lower: list[float] = []
+    for r, p in enumerate(pairs):
+        nx, ny, nz = p.n.tolist()
+        for body, point, s in ((p.body_a, p.p_a, 1.0), (p.body_b, p.p_b, -1.0)):
+            if body is None:
+                continue
+            j = bodies.get(body)
+            if j is None:
+                j = bodies[body] = len(origins)
+                origins.append(model.data.oMf[model.frame_id(body)].translation.tolist())
+            px, py, pz = point.tolist()
+            ox, oy, oz = origins[j]
+            rx, ry, rz = px - ox, py - oy, pz - oz
+            w = [nx, ny, nz, ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx]
+            terms.append((r, j, w if s > 0 else [-v for v in w]))
         d_s = safety if math.isnan(p.safety) else p.safety
         d_i = influence if math.isnan(p.influence) else p.influence
-        lower[k] = -speed * (p.d - d_s) / (d_i - d_s)
-    return InequalityRows(C=C, lower=lower, slack_weight=np.full(len(pairs), slack_weight))
+        lower.append(-speed * (p.d - d_s) / (d_i - d_s))
+    W = np.zeros((k, 6 * len(origins)))
+    for r, j, w in terms:
+        W[r, 6 * j : 6 * j + 6] = w
+    J = np.concatenate([model.frame_jacobian(model.frame_id(b)) for b in bodies])
+    return InequalityRows(C=W @ J, lower=np.array(lower), slack_weight=np.full(k, slack_weight))

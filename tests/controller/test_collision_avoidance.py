@@ -243,3 +243,34 @@ def test_the_broad_phase_bounds_never_exceed_the_true_distance(pr2, start_q):
             true = mujoco.mj_geomDistance(m, d, ga, gb, 10.0, ft)
             assert cs._lb[i] <= true + 1e-9, (k, cs.geom_name[ga], cs.geom_name[gb])
     assert skipped > 0  # fewer narrow phases than the spheres alone, jumps included
+
+
+def test_damper_rows_are_the_witness_points_jacobians_along_the_normal(pr2, start_q):
+    """Each damper row is n^T (J_a(p_a) - J_b(p_b)), the points' linear Jacobians on their
+    links (``RobotModel.jacobian``), and its bound -xi (d - d_s) / (d_i - d_s); the rows are
+    built for all pairs at once, so check them against that formula pair by pair, for pairs
+    on the scene and between two robot links, several on one link."""
+    from controller.collision import Proximity
+    from controller.limits import collision_rows
+
+    rng = np.random.default_rng(3)
+    pr2.update(start_q + rng.normal(0.0, 0.2, start_q.size))
+    links = ["r_gripper_palm_link", "r_forearm_link", "l_forearm_link", "r_gripper_palm_link"]
+    pairs = []
+    for k, a in enumerate(links):
+        n = rng.normal(size=3)
+        b = "l_upper_arm_link" if k % 2 else None
+        own = (0.01, 0.05) if k == 2 else (float("nan"), float("nan"))
+        pairs.append(Proximity(d=0.02 + 0.01 * k, p_a=rng.normal(size=3), p_b=rng.normal(size=3),
+                               n=n / np.linalg.norm(n), body_a=a, body_b=b, name_a=a,
+                               name_b=str(b), safety=own[0], influence=own[1]))  # fmt: skip
+    rows = collision_rows(pr2, pairs, 0.03, 0.1, 0.05, 1e8)
+    for k, p in enumerate(pairs):
+        J = pr2.jacobian(pr2.frame_id(p.body_a), p.p_a)[:3]
+        if p.body_b is not None:
+            J = J - pr2.jacobian(pr2.frame_id(p.body_b), p.p_b)[:3]
+        np.testing.assert_allclose(rows.C[k], p.n @ J, rtol=0, atol=1e-12)
+        d_s, d_i = (0.01, 0.05) if k == 2 else (0.03, 0.1)
+        assert rows.lower[k] == pytest.approx(-0.05 * (p.d - d_s) / (d_i - d_s))
+    assert np.all(rows.slack_weight == 1e8)
+    assert collision_rows(pr2, [], 0.03, 0.1, 0.05, 1e8).C.shape == (0, pr2.nv)
