@@ -59,10 +59,24 @@ class FullBodyQP:
         self._m = -1
         self._p = -1
         self._H_key: bytes = b""
+        #: (m, p) -> the solver of that size with its matrices, kept when the size changes: the
+        #: number of damper rows changes every few ticks, and a solver built anew is solved
+        #: cold (~20 iterations against ~4), so coming back to a size warm-starts from that
+        #: size's last result instead
+        self._sized: dict[tuple[int, int], tuple] = {}
+
+    _STATE = ("_solver", "_H_key", "_H", "_A", "_C", "_u_C", "_g", "_l_box", "_u_box")
 
     def _solver_for(self, m: int, p: int = 0) -> proxsuite.proxqp.dense.QP:
         """The solver for m task rows and p inequality rows, with its matrices; new ones only
-        when m or p changes."""
+        for a size not seen before."""
+        if self._solver is not None and (m, p) != (self._m, self._p):
+            self._sized[(self._m, self._p)] = tuple(getattr(self, a) for a in self._STATE)
+            kept = self._sized.pop((m, p), None)
+            if kept is not None:
+                for a, v in zip(self._STATE, kept, strict=True):
+                    setattr(self, a, v)
+                self._m, self._p = m, p
         if self._solver is None or m != self._m or p != self._p:
             n = self.n
             k = n + m + p

@@ -146,3 +146,29 @@ def test_joint_at_its_limit_hands_the_tilt_to_base_and_arm(pr2, hold_q):
     turned = pin.log3(limited.placement(frame).rotation @ R0.T)
     np.testing.assert_allclose(turned, 0.3 * 0.5 * axis, atol=5e-3)
     assert base_motion > 1e-3  # the base takes part
+
+
+def test_a_size_seen_before_reuses_its_solver_and_answers_as_a_new_one(pr2, hold_q):
+    """The number of damper rows changes every few ticks: the solver of each size is kept
+    (warm-started from that size's last result when the size comes back) and answers what a
+    new solver answers, to the solver's tolerance (as a warm start of the same size does)."""
+    from controller.limits.collision import InequalityRows
+
+    rng = np.random.default_rng(1)
+    q = hold_q(pr2)
+    task = FrameTwistTask(pr2.tool_frames["right"], pin.SE3(np.eye(3), np.array([0.1, 0, 0])))
+    qp = FullBodyQP(np.ones(pr2.nv))
+    solvers: dict[int, object] = {}
+    for k in range(40):
+        p = (0, 2, 3, 2)[k % 4]
+        pr2.update(q)
+        rows = task.rows(pr2, np.concatenate([rng.uniform(-0.05, 0.05, 3), np.zeros(3)]))
+        C = rng.normal(size=(p, pr2.nv)) * 0.1
+        ineq = InequalityRows(C=C, lower=rng.uniform(-0.05, 0.01, p), slack_weight=np.full(p, 1e8))
+        lo, hi = limits(pr2, q)
+        sol = qp.solve([rows], lo, hi, ineq)
+        fresh = FullBodyQP(np.ones(pr2.nv)).solve([rows], lo, hi, ineq)
+        assert sol.status == fresh.status == "PROXQP_SOLVED"
+        np.testing.assert_allclose(sol.qdot, fresh.qdot, atol=1e-5)  # warm vs cold
+        assert solvers.setdefault(p, qp._solver) is qp._solver  # one solver per size
+        q = q + sol.qdot * DT
