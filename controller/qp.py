@@ -127,7 +127,7 @@ class FullBodyQP:
                 raise ValueError(f"inequality rows have shape {ineq.C.shape}, expected ({p}, {n})")
             C[:, :n] = ineq.C
             l_C = np.asarray(ineq.lower, dtype=float)
-            if not (np.all(np.isfinite(C)) and np.all(np.isfinite(l_C))):
+            if not (np.isfinite(C).all() and np.isfinite(l_C).all()):
                 raise ValueError("inequality rows contain NaN or infinity")
         row = 0
         for t in tasks:
@@ -136,7 +136,7 @@ class FullBodyQP:
                 raise ValueError(f"task rows have shape {t.A.shape}, expected ({k}, {n})")
             A[row : row + k, :n] = t.A
             row += k
-        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+        if not (np.isfinite(A).all() and np.isfinite(b).all()):
             raise ValueError("task rows contain NaN or infinity")
         key = w_c.tobytes()
         if key != self._H_key:
@@ -155,7 +155,7 @@ class FullBodyQP:
         self._H_key = key
         x = qp.results.x
         status = str(qp.results.info.status).rsplit(".", 1)[-1]
-        if status != "PROXQP_SOLVED" or not np.all(np.isfinite(x)):
+        if status != "PROXQP_SOLVED" or not np.isfinite(x).all():
             # Should not happen (the slacks make every problem feasible); never pass garbage on.
             self._H_key = b""
             qdot = np.clip(np.zeros(n), lower, upper)

@@ -21,7 +21,7 @@ def intersect(hard: Sequence[Bounds], soft: Sequence[Bounds] = ()) -> Bounds:
     # Conflicting hard bounds (a joint beyond its position limit faster than it may move):
     # keep the velocity-limited side, i.e. the interval collapses onto the reachable end.
     bad = lo > hi
-    if np.any(bad):
+    if bad.any():
         mid = np.where(np.abs(lo) < np.abs(hi), lo, hi)
         lo = np.where(bad, mid, lo)
         hi = np.where(bad, mid, hi)

@@ -37,7 +37,7 @@ def opening_within(ctx: Context) -> list[Fact]:
     p = pouring_point(ctx)
     dst = ctx.scene.destination
     local = dst.to_local(p[None])[0]
-    inside = bool(np.all(np.abs(local[:2]) < dst.half[:2] * ctx.config.dest_opening_fraction))
+    inside = bool((np.abs(local[:2]) < dst.half[:2] * ctx.config.dest_opening_fraction).all())
     d = float(np.linalg.norm(p[:2] - dst.pos[:2]))
     return [Fact("hasOpeningWithin", (ctx.src, ctx.dest), inside, d)]
 

@@ -41,8 +41,8 @@ class Box:
             return np.zeros(0, dtype=bool)
         local = self.to_local(points)
         if not self.room_above:
-            return np.all(np.abs(local) <= self.half, axis=1)
-        inside_xy = np.all(np.abs(local[:, :2]) <= self.half[:2], axis=1)
+            return (np.abs(local) <= self.half).all(axis=1)
+        inside_xy = (np.abs(local[:, :2]) <= self.half[:2]).all(axis=1)
         z = local[:, 2]
         return inside_xy & (z >= -self.half[2]) & (z <= self.half[2] + self.room_above)
 
