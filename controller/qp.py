@@ -34,6 +34,8 @@ from controller.tasks import TaskRows
 #: Bound used for the slacks, which proxsuite needs as finite box entries.
 _SLACK_BOX = 1.0e6
 _WARM = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+#: The solved status's name, looked up instead of formatted every tick.
+_STATUS = {proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED: "PROXQP_SOLVED"}
 
 
 @dataclass(frozen=True)
@@ -154,13 +156,13 @@ class FullBodyQP:
             qp.solve()
         self._H_key = key
         x = qp.results.x
-        status = str(qp.results.info.status).rsplit(".", 1)[-1]
+        info = qp.results.info
+        status = _STATUS.get(info.status) or str(info.status).rsplit(".", 1)[-1]
         if status != "PROXQP_SOLVED" or not np.isfinite(x).all():
             # Should not happen (the slacks make every problem feasible); never pass garbage on.
             self._H_key = b""
             qdot = np.clip(np.zeros(n), lower, upper)
             return QPSolution(qdot=qdot, slack=np.zeros(m + p), status=status, iterations=0)
-        qdot = np.clip(x[:n], lower, upper)  # solver tolerance must not leak past a limit
-        return QPSolution(
-            qdot=qdot, slack=np.array(x[n:]), status=status, iterations=int(qp.results.info.iter)
-        )
+        # solver tolerance must not leak past a limit (np.clip's result, without its wrapper)
+        qdot = np.minimum(np.maximum(x[:n], lower), upper)
+        return QPSolution(qdot=qdot, slack=x[n:].copy(), status=status, iterations=int(info.iter))
