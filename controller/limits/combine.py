@@ -8,6 +8,7 @@ end nearest to the soft interval is kept (a joint brakes as hard as the limits d
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import reduce
 
 import numpy as np
 
@@ -16,8 +17,8 @@ Bounds = tuple[np.ndarray, np.ndarray]
 
 def intersect(hard: Sequence[Bounds], soft: Sequence[Bounds] = ()) -> Bounds:
     """``lo <= hi`` everywhere; hard limits win over soft ones when they conflict."""
-    lo = np.maximum.reduce([np.asarray(b[0], float) for b in hard])
-    hi = np.minimum.reduce([np.asarray(b[1], float) for b in hard])
+    lo = reduce(np.maximum, [np.asarray(b[0], float) for b in hard])
+    hi = reduce(np.minimum, [np.asarray(b[1], float) for b in hard])
     # Conflicting hard bounds (a joint beyond its position limit faster than it may move):
     # keep the velocity-limited side, i.e. the interval collapses onto the reachable end.
     bad = lo > hi
@@ -29,10 +30,11 @@ def intersect(hard: Sequence[Bounds], soft: Sequence[Bounds] = ()) -> Bounds:
         new_lo = np.maximum(lo, s_lo)
         new_hi = np.minimum(hi, s_hi)
         empty = new_lo > new_hi
-        # Soft interval entirely above the hard one: take hard's top; below: hard's bottom.
-        new_lo = np.where(empty & (s_lo > hi), hi, new_lo)
-        new_hi = np.where(empty & (s_lo > hi), hi, new_hi)
-        new_lo = np.where(empty & (s_hi < lo), lo, new_lo)
-        new_hi = np.where(empty & (s_hi < lo), lo, new_hi)
+        if empty.any():
+            # Soft interval entirely above the hard one: take hard's top; below: hard's bottom.
+            new_lo = np.where(empty & (s_lo > hi), hi, new_lo)
+            new_hi = np.where(empty & (s_lo > hi), hi, new_hi)
+            new_lo = np.where(empty & (s_hi < lo), lo, new_lo)
+            new_hi = np.where(empty & (s_hi < lo), lo, new_hi)
         lo, hi = new_lo, new_hi
     return lo, hi
