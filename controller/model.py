@@ -51,6 +51,8 @@ class RobotModel:
         self._jacobians_ready = False
         #: frame -> its 6 x nv Jacobian since the last :meth:`update` (tasks and dampers share it)
         self._frame_jacobians: dict[int, np.ndarray] = {}
+        #: the model's columns already in command order (the PR2's and the TIAGo's are)
+        self._in_order = bool(np.array_equal(self.index, np.arange(n)))
 
     @property
     def nv(self) -> int:
@@ -96,7 +98,9 @@ class RobotModel:
         J = self._frame_jacobians.get(frame)
         if J is None:
             J = pin.getFrameJacobian(self.model, self.data, frame, pin.LOCAL_WORLD_ALIGNED)
-            J = self._frame_jacobians[frame] = J[:, self.index]
+            if not self._in_order:  # (a new array either way)
+                J = J[:, self.index]
+            self._frame_jacobians[frame] = J
         return J
 
     def jacobian(self, frame: int, point: np.ndarray | None = None) -> np.ndarray:
