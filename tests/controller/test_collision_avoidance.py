@@ -211,10 +211,11 @@ def test_a_pairs_own_distances_must_fit_the_tasks():
 def test_the_broad_phase_bounds_never_exceed_the_true_distance(pr2, start_q):
     """The broad phase skips a pair's narrow phase when a lower bound of its distance (at the
     first call its bounding sphere against the scene box, then the last tick's distance or
-    bound less how far either shape can have moved since) is beyond the influence distance. On a random walk with small
-    steps and jumps, every candidate's bound stays at or under its true distance
-    (``mj_geomDistance`` unbounded), and the close pairs are exactly those found measuring every
-    pair the bounding spheres leave (the temporal bound reset before each call)."""
+    bound less how far either shape can have moved since) is beyond the influence distance.
+    On a random walk with small steps and jumps, every candidate's bound stays at or under its
+    true distance (``mj_geomDistance`` unbounded), and the close pairs are exactly those found
+    measuring every pair the bounding spheres leave (the temporal bound reset before each
+    call)."""
     import mujoco
 
     pairs = load_task("pour").collision.pairs
