@@ -34,6 +34,8 @@ from controller.tasks import TaskRows
 #: Bound used for the slacks, which proxsuite needs as finite box entries.
 _SLACK_BOX = 1.0e6
 _WARM = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+#: The solved status's name, looked up instead of formatted every tick.
+_STATUS = {proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED: "PROXQP_SOLVED"}
 
 
 @dataclass(frozen=True)
@@ -59,10 +61,24 @@ class FullBodyQP:
         self._m = -1
         self._p = -1
         self._H_key: bytes = b""
+        #: (m, p) -> the solver of that size with its matrices, kept when the size changes: the
+        #: number of damper rows changes every few ticks, and a solver built anew is solved
+        #: cold (~20 iterations against ~4), so coming back to a size warm-starts from that
+        #: size's last result instead
+        self._sized: dict[tuple[int, int], tuple] = {}
+
+    _STATE = ("_solver", "_H_key", "_H", "_A", "_C", "_u_C", "_g", "_l_box", "_u_box")
 
     def _solver_for(self, m: int, p: int = 0) -> proxsuite.proxqp.dense.QP:
         """The solver for m task rows and p inequality rows, with its matrices; new ones only
-        when m or p changes."""
+        for a size not seen before."""
+        if self._solver is not None and (m, p) != (self._m, self._p):
+            self._sized[(self._m, self._p)] = tuple(getattr(self, a) for a in self._STATE)
+            kept = self._sized.pop((m, p), None)
+            if kept is not None:
+                for a, v in zip(self._STATE, kept, strict=True):
+                    setattr(self, a, v)
+                self._m, self._p = m, p
         if self._solver is None or m != self._m or p != self._p:
             n = self.n
             k = n + m + p
@@ -113,7 +129,7 @@ class FullBodyQP:
                 raise ValueError(f"inequality rows have shape {ineq.C.shape}, expected ({p}, {n})")
             C[:, :n] = ineq.C
             l_C = np.asarray(ineq.lower, dtype=float)
-            if not (np.all(np.isfinite(C)) and np.all(np.isfinite(l_C))):
+            if not (np.isfinite(C).all() and np.isfinite(l_C).all()):
                 raise ValueError("inequality rows contain NaN or infinity")
         row = 0
         for t in tasks:
@@ -122,7 +138,7 @@ class FullBodyQP:
                 raise ValueError(f"task rows have shape {t.A.shape}, expected ({k}, {n})")
             A[row : row + k, :n] = t.A
             row += k
-        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+        if not (np.isfinite(A).all() and np.isfinite(b).all()):
             raise ValueError("task rows contain NaN or infinity")
         key = w_c.tobytes()
         if key != self._H_key:
@@ -140,13 +156,13 @@ class FullBodyQP:
             qp.solve()
         self._H_key = key
         x = qp.results.x
-        status = str(qp.results.info.status).rsplit(".", 1)[-1]
-        if status != "PROXQP_SOLVED" or not np.all(np.isfinite(x)):
+        info = qp.results.info
+        status = _STATUS.get(info.status) or str(info.status).rsplit(".", 1)[-1]
+        if status != "PROXQP_SOLVED" or not np.isfinite(x).all():
             # Should not happen (the slacks make every problem feasible); never pass garbage on.
             self._H_key = b""
             qdot = np.clip(np.zeros(n), lower, upper)
             return QPSolution(qdot=qdot, slack=np.zeros(m + p), status=status, iterations=0)
-        qdot = np.clip(x[:n], lower, upper)  # solver tolerance must not leak past a limit
-        return QPSolution(
-            qdot=qdot, slack=np.array(x[n:]), status=status, iterations=int(qp.results.info.iter)
-        )
+        # solver tolerance must not leak past a limit (np.clip's result, without its wrapper)
+        qdot = np.minimum(np.maximum(x[:n], lower), upper)
+        return QPSolution(qdot=qdot, slack=x[n:].copy(), status=status, iterations=int(info.iter))
