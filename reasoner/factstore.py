@@ -7,10 +7,13 @@ keeps those tables from cycle to cycle and applies only the difference of the tw
 Changes are applied in text order and lookups return insertion-ordered dict views, so what a
 cycle loads, and in which order, does not depend on string hashing.
 
-With the compiled core (``kbs_native.FactIntake``, ``native/src/intake.rs``) the difference is
-found, and the new texts parsed, in Rust: at 40,000 facts a cycle the Python set difference and
-the young set it leaves for the cyclic collector cost more than everything else in the cycle.
-Both ways apply the same changes in the same order; ``update(native=False)`` is the reference.
+With the compiled core the tables themselves live in Rust (``kbs_native.FactStore``,
+``native/src/store.rs``): the changes are found, the new texts parsed and the tables updated
+there, in the same order, and Python sees only what the grounder looks up. At 58,000 facts a
+cycle, ~1,300 of them changed, the Python tables' dict operations and the young objects they
+leave for the cyclic collector were most of the cycle. ``update(native=False)`` keeps the
+tables in Python, the reference; the two hand their facts over, order kept, when a cycle
+switches between them.
 """
 
 from __future__ import annotations
@@ -29,18 +32,18 @@ class FactStore:
         self,
         parse: Callable[[Hashable], Entry],
         pids: dict[tuple[str, int], int] | None = None,
-        intake: Any = None,
+        compiled: Any = None,
     ):
         """``parse``: a fact as given (text or Literal) -> its entry (cached by the caller).
 
-        ``intake``: a ``kbs_native.FactIntake`` for ``update(native=True)``, with ``pids`` (the
-        grounder's predicate numbers by signed name and arity) to number the facts it parses.
+        ``compiled``: a ``kbs_native.FactStore`` made with the same ``parse`` and ``pids`` (the
+        grounder's predicate numbers by signed name and arity), for ``update(native=True)``.
         """
         self._parse = parse
         self._pids = pids if pids is not None else {}
-        self._intake = intake
-        #: the facts of the last update when the Python path made it, None when the intake holds
-        #: them (each way takes the other's state over when it runs after it)
+        self._compiled = compiled
+        #: the facts of the last update when the Python tables hold them, None when the
+        #: compiled store does (each way takes the other's facts over when it runs after it)
         self._given: set[Hashable] | None = set()
         self._entry: dict[Hashable, Entry] = {}
         #: canonical text -> how many of the given facts read as it
@@ -59,23 +62,22 @@ class FactStore:
     def update(self, facts: Iterable[Hashable], native: bool = False) -> None:
         """Make the store hold exactly ``facts`` (the cycle's list, duplicates allowed).
 
-        ``native``: find the changes with the compiled intake where there is one; a list it
-        does not take (not all exact str) goes the Python way.
+        ``native``: in the compiled store where there is one; a list it does not take (not all
+        exact str) goes the Python way.
         """
-        intake = self._intake
-        if native and intake is not None:
-            if self._given is not None and intake.update(list(self._given)) is None:
-                intake = None  # the last facts held a Literal: the Python set stays in charge
-            if intake is not None:
-                if not isinstance(facts, list):
-                    facts = list(facts)
-                got = intake.update(facts)
-                if got is not None:
-                    self._given = None
-                    self._apply(*got)
-                    return
+        compiled = self._compiled
+        if native and compiled is not None:
+            if not isinstance(facts, list):
+                facts = list(facts)
+            if self._given is not None:
+                if not all(type(f) is str for f in self._given):
+                    compiled = None  # the last facts held a Literal: the Python tables stay
+                else:
+                    self._to_compiled()
+            if compiled is not None and compiled.update(facts):
+                return
         if self._given is None:
-            self._given = set(self._intake.given())
+            self._from_compiled()
         given = set(facts)
         changed = self._given ^ given
         if changed:
@@ -87,22 +89,37 @@ class FactStore:
             self._change([f for f in changed_in_order if f not in given], new)
         self._given = given
 
-    def _apply(self, dropped: list[str], added: list[tuple[str, tuple | None]]) -> None:
-        """Apply the intake's changes (each list in text order), as the Python path does."""
-        pids = self._pids
-        parse = self._parse
-        try:
-            new = [
-                (f, parse(f) if p is None else (p[0], (pids.get((p[1], len(p[2]))), p[2])))
-                for f, p in added
-            ]  # p None: not the fast grammar, Python parses (and diagnoses) it
-        except BaseException:
-            # the intake has moved on; the tables have not: the Python set takes over, holding
-            # the last cycle's facts again
-            gone = {f for f, _ in added}
-            self._given = {f for f in self._intake.given() if f not in gone} | set(dropped)
-            raise
-        self._change(dropped, new)
+    def _to_compiled(self) -> None:
+        """The Python tables' facts into the compiled store, in their order (then emptied)."""
+        at = {t: k for k, t in enumerate(self._texts)}
+        entries = sorted(self._entry.items(), key=lambda fe: at[fe[1][0]])
+        self._compiled.load(entries, list(self.by_pid))
+        for pid, pos in self._index:
+            self._compiled.lookup(pid, pos, ("",) * len(pos))  # the same indexes kept
+        self._reset()
+        self._given = None
+
+    def _from_compiled(self) -> None:
+        """The compiled store's facts into the Python tables, in its order."""
+        compiled = self._compiled
+        specs = compiled.index_specs()
+        entries = compiled.entries()
+        self._reset()
+        self.by_pid = {p: {} for p in compiled.counts()}
+        self._change([], [(f, self._parse(f)) for f, _ in entries])
+        self._given = {f for f, _ in entries}
+        compiled.load([], [])
+        for pid, pos in specs:
+            self.lookup(pid, tuple(pos), ("",) * len(pos))
+
+    def _reset(self) -> None:
+        self._entry = {}
+        self._texts = {}
+        self.by_pid = {}
+        self._index = {}
+        self._index_of = {}
+        self.loose = {}
+        self._loose_goals = {}
 
     def _change(self, dropped: list[Hashable], new: list[tuple[Hashable, Entry]]) -> None:
         """Drop, then take (so a text given in a new spelling is never counted twice)."""
@@ -118,11 +135,13 @@ class FactStore:
     def given(self) -> list[Hashable]:
         """The facts of the last update, as given (distinct)."""
         if self._given is None:
-            return self._intake.given()
+            return self._compiled.given()
         return list(self._given)
 
     def distinct(self) -> int:
         """How many distinct canonical facts the store holds."""
+        if self._given is None:
+            return self._compiled.distinct()
         return len(self._texts)
 
     def _take(self, e: Entry) -> None:
@@ -163,6 +182,8 @@ class FactStore:
 
     def lookup(self, pid: int, pos: tuple[int, ...], key: tuple) -> Iterable[tuple]:
         """The arguments of the facts of ``pid`` whose values at ``pos`` are ``key``."""
+        if self._given is None:
+            return self._compiled.lookup(pid, pos, key)
         if not pos:
             return self.by_pid.get(pid, {}).keys()
         ix = self._index.get((pid, pos))
@@ -176,6 +197,8 @@ class FactStore:
 
     def loose_goals(self, prefixes: tuple[str, ...]) -> list[str]:
         """The facts no rule mentions whose predicate is a goal (they are their own proof)."""
+        if self._given is None:
+            return self._compiled.loose_goals(list(prefixes))
         got = self._loose_goals.get(prefixes)
         if got is None:
             got = {t: None for t in self.loose if t.lstrip("-").startswith(prefixes)}
@@ -184,4 +207,25 @@ class FactStore:
 
     def counts(self) -> dict[int, int]:
         """Facts per predicate number (what joins are ordered by)."""
+        if self._given is None:
+            return self._compiled.counts()
         return {p: len(v) for p, v in self.by_pid.items()}
+
+    def tables(self) -> tuple:
+        """Every table, orders included (for tests): (per predicate in the order first taken:
+        (number, its facts' arguments), the loose texts, (canonical, count) of every fact in
+        order, {(number, positions): {key: arguments}})."""
+        if self._given is None:
+            by_pid, loose, texts, index = self._compiled.tables()
+            return (
+                [(p, list(v)) for p, v in by_pid],
+                list(loose),
+                [tuple(x) for x in texts],
+                {(p, tuple(pos)): dict(ix) for (p, pos), ix in index.items()},
+            )
+        return (
+            [(p, list(v)) for p, v in self.by_pid.items()],
+            list(self.loose),
+            list(self._texts.items()),
+            {k: {kk: list(vv) for kk, vv in ix.items()} for k, ix in self._index.items()},
+        )

@@ -21,7 +21,7 @@ from .syntax import DEFEATER, STRICT
 #: The engine names ``Options.engine`` takes: ``auto`` is the native one where it is built.
 ENGINES = ("auto", "python", "native")
 #: The core this Python side calls (native/Cargo.toml's version): an older build is not used.
-CORE_VERSION = "0.3.0"
+CORE_VERSION = "0.4.0"
 
 
 @functools.cache
@@ -47,6 +47,14 @@ def fact_intake() -> object | None:
     """A new ``kbs_native.FactIntake`` (``reasoner/factstore.py``), or None without the core."""
     core = module()
     return core.FactIntake() if core is not None else None
+
+
+def fact_store(pids: dict, parse: object) -> object | None:
+    """A new ``kbs_native.FactStore`` (``reasoner/factstore.py``'s compiled tables) numbering
+    predicates by ``pids`` and reading what its grammar does not with ``parse``; None without
+    the core."""
+    core = module()
+    return core.FactStore(pids, parse) if core is not None else None
 
 
 def available() -> bool:

@@ -321,9 +321,10 @@ class Theory:
                 self._demand(goals, store.counts())
 
     def _new_store(self) -> FactStore:
-        """An empty fact store, with the compiled intake where the core is built."""
+        """An empty fact store, with the compiled tables where the core is built."""
         assert self.grounder is not None
-        return FactStore(self._fact, self.grounder.pids, native.fact_intake())
+        pids = self.grounder.pids
+        return FactStore(self._fact, pids, native.fact_store(pids, self._fact))
 
     def _demanded(
         self, facts: list[str | Literal], goals: tuple[str, ...], compiled: bool

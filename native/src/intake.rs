@@ -87,6 +87,14 @@ impl Intake {
         self.counts.keys().map(|k| &k[..])
     }
 
+    /// Hold the list of the call before the last `update_with` again (the store it feeds
+    /// refused one of the new facts, so the cycle did not happen).
+    pub fn revert(&mut self) {
+        let (arena, ends) = self.spare.clone();
+        self.update_with(ends.len(), |k| Some(item(&arena, &ends, k)))
+            .expect("the last list was taken once");
+    }
+
     /// `update_with` on byte strings.
     pub fn update(&mut self, facts: &[&[u8]]) -> Changes {
         self.update_with(facts.len(), |i| Some(facts[i]))

@@ -1,10 +1,11 @@
-"""The compiled fact intake (``kbs_native.FactIntake``) against the Python one.
+"""The compiled fact intake and store (``kbs_native.FactIntake``, ``FactStore``) against the
+Python store.
 
-What its fast grammar reads must be what ``syntax.parse_literal`` reads (everything else goes
-to Python); a store fed by it must hold the same tables, in the same order, as one fed by the
-Python set difference, over any sequence of cycles, engines switched in between, Literal facts
-and refused facts included; and goal-directed reasoning on a cluttered scene must come out the
-same on both engines.
+What the fast grammar reads must be what ``syntax.parse_literal`` reads (everything else goes
+to Python); the compiled store must hold the same tables, in the same order, and answer every
+lookup alike, as the Python one, over any sequence of cycles, engines switched in between (the
+facts handed over, order kept), Literal facts and refused facts included; and goal-directed
+reasoning on a cluttered scene must come out the same on both engines.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from hypothesis import strategies as st
 from reasoner import Options, load_theory
 from reasoner.bench import clutter_facts, clutter_scene
 from reasoner.factstore import FactStore
-from reasoner.native import available, fact_intake
+from reasoner.native import available, fact_intake, fact_store
 from reasoner.syntax import Literal, TheoryError, parse_literal
 
 needs_native = pytest.mark.skipif(not available(), reason="the native engine is not built here")
@@ -36,17 +37,18 @@ def _parse(f: str | Literal) -> tuple[str, tuple]:
 def _state(s: FactStore) -> tuple:
     """Everything a store's readers see, orders included."""
     return (
-        {p: list(v) for p, v in s.by_pid.items()},
-        list(s.by_pid),
-        list(s.loose),
-        dict(s._texts),
-        list(s._texts),
+        s.tables(),
         s.counts(),
+        list(s.counts()),
         s.distinct(),
         s.loose_goals(("P_",)),
-        {k: {kk: list(vv) for kk, vv in ix.items()} for k, ix in s._index.items()},
         sorted(map(str, s.given())),
     )
+
+
+def _store(compiled: bool) -> FactStore:
+    pids = dict(PIDS)
+    return FactStore(_parse, pids, fact_store(pids, _parse) if compiled else None)
 
 
 @needs_native
@@ -107,26 +109,28 @@ BAD = ["p(?x,a)", "p((", ""]
         max_size=12,
     )
 )
-def test_a_store_fed_by_the_intake_is_the_python_ones(cycles) -> None:
-    py = FactStore(_parse)
-    nat = FactStore(_parse, {sig: p for sig, p in PIDS.items()}, fact_intake())
+def test_the_compiled_store_is_the_python_one(cycles) -> None:
+    py = _store(False)
+    nat = _store(True)
     for facts, compiled, lookups in cycles:
         outcome = []
+        answers = []
         for store, native in ((py, False), (nat, compiled)):
             try:
                 store.update(list(facts), native=native)
                 outcome.append("ok")
             except TheoryError as err:
                 outcome.append(str(err))
-            for pid, pos in lookups:
-                list(store.lookup(pid, pos, ("a",) * len(pos)))
+            keys = [(pid, pos, (a,) * len(pos)) for pid, pos in lookups for a in "ab"]
+            answers.append([list(store.lookup(*k)) for k in keys])
         assert outcome[0] == outcome[1]
+        assert answers[0] == answers[1]
         assert _state(py) == _state(nat)
 
 
 def test_a_refused_fact_leaves_the_store_as_it_was() -> None:
-    for intake in (None, fact_intake()) if available() else (None,):
-        s = FactStore(_parse, PIDS, intake)
+    for compiled in (False, True) if available() else (False,):
+        s = _store(compiled)
         s.update(["p(a,b)", "q(a)"], native=True)
         before = _state(s)
         with pytest.raises(TheoryError):
