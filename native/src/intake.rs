@@ -63,6 +63,17 @@ pub struct Changes {
     pub dropped: Vec<Box<[u8]>>,
 }
 
+/// Keep a table under half full. Under churn (a cluttered scene drops and adds ~1,300 texts a
+/// cycle) a fuller hashbrown table collects tombstones until it rehashes in place, hashing
+/// every key again: with 58,000 boxed texts that is one cache miss a key, 20-60 ms inside some
+/// cycle. Under half full a removal nearly always frees its slot outright.
+pub fn roomy<K: std::hash::Hash + Eq, V, S: std::hash::BuildHasher>(m: &mut HashMap<K, V, S>) {
+    let n = m.len();
+    if m.capacity() < 2 * n + 1024 {
+        m.reserve(2 * n + 1024 - n);
+    }
+}
+
 #[inline]
 fn item<'a>(arena: &'a [u8], ends: &[u32], k: usize) -> &'a [u8] {
     &arena[if k == 0 { 0 } else { ends[k - 1] as usize }..ends[k] as usize]
@@ -139,7 +150,33 @@ impl Intake {
                     old_at.extend(cur..cur + j);
                     cur += j + 1;
                 }
-                None => new_at.push(i),
+                None => {
+                    new_at.push(i);
+                    if cur >= np {
+                        continue;
+                    }
+                    // inserted before the cursor's text (which comes a little later), or in its
+                    // place: a text replaced (a fact whose sign flipped) moves the cursor on,
+                    // else a run of more than LOOKAHEAD replaced texts would leave it behind
+                    // for the rest of the list, every text after it then hashed (~80 ms at
+                    // 58,000 facts, once in ~30 cycles of the clutter bench)
+                    let want = item(old, old_ends, cur);
+                    let mut inserted = false;
+                    for j in 1..=LOOKAHEAD.min(n - 1 - i) {
+                        let Some(u) = text(i + j) else {
+                            self.spare = (arena, ends);
+                            return None;
+                        };
+                        if u == want {
+                            inserted = true;
+                            break;
+                        }
+                    }
+                    if !inserted {
+                        old_at.push(cur);
+                        cur += 1;
+                    }
+                }
             }
         }
         old_at.extend(cur..np);
@@ -157,6 +194,7 @@ impl Intake {
             e.1 += 1;
         }
         let mut added = Vec::new();
+        roomy(&mut self.counts);
         let mut dropped = Vec::new();
         for (t, (passed, given, first)) in off {
             let had = self.counts.get(t).copied().unwrap_or(0);
@@ -269,6 +307,25 @@ mod tests {
         ] {
             assert!(canon(bad).is_none(), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_long_run_of_replaced_texts_leaves_the_cursor_in_step() {
+        let old: Vec<Vec<u8>> = (0..40).map(|k| format!("t{k:02}").into_bytes()).collect();
+        let mut new = old.clone();
+        for t in &mut new[2..20] {
+            t.insert(0, b'-'); // 18 replaced in a row
+        }
+        new.insert(30, b"x".to_vec()); // one inserted
+        new.remove(35); // one dropped
+        let mut t = Intake::new();
+        let r: Vec<&[u8]> = old.iter().map(|v| &v[..]).collect();
+        t.update(&r);
+        let r: Vec<&[u8]> = new.iter().map(|v| &v[..]).collect();
+        let c = t.update(&r);
+        assert_eq!(c.added.len(), 19);
+        assert_eq!(c.dropped.len(), 19);
+        assert_eq!(t.len(), 40);
     }
 
     #[test]

@@ -15,7 +15,7 @@
 use std::collections::HashMap;
 use std::hash::BuildHasherDefault;
 
-use crate::intake::{canonical, parse_fact, Changes, Intake, TextHasher};
+use crate::intake::{canonical, parse_fact, roomy, Changes, Intake, TextHasher};
 
 type TextMap<K, V> = HashMap<K, V, BuildHasherDefault<TextHasher>>;
 /// index key (constant numbers) -> facts
@@ -187,6 +187,8 @@ impl Store {
     /// objects go).
     pub fn apply(&mut self, dropped: &[Box<[u8]>], added: Vec<(Box<[u8]>, Parsed)>) -> Vec<u32> {
         let mut freed = Vec::new();
+        roomy(&mut self.given);
+        roomy(&mut self.canon);
         for t in dropped {
             let s = self.given.remove(&t[..]).expect("a dropped text was given");
             if self.drop_one(s) {
