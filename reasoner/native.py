@@ -44,7 +44,8 @@ def module() -> ModuleType | None:
 
 
 def fact_intake() -> object | None:
-    """A new ``kbs_native.FactIntake`` (``reasoner/factstore.py``), or None without the core."""
+    """A new ``kbs_native.FactIntake`` (the change finder alone: its fast grammar is tested
+    against ``parse_literal`` with it), or None without the core."""
     core = module()
     return core.FactIntake() if core is not None else None
 

@@ -2,9 +2,10 @@
 //!
 //! The linear inference (`reasoner/engine.py`'s `infer`), the bulk path of `kbs reason
 //! FILES --json` (`bulk.rs`: scan, intern, infer and write the JSON with no Python object per
-//! rule, `reasoner/bulk.py` calls it) and the fact intake of goal-directed cycles (`intake.rs`,
-//! for `reasoner/factstore.py`). The pure-Python engine, scanner and store stay the reference
-//! every test compares them with.
+//! rule, `reasoner/bulk.py` calls it) and the fact store of goal-directed cycles (`intake.rs`
+//! finds what changed, `store.rs` keeps the tables the grounder looks facts up in, for
+//! `reasoner/factstore.py`). The pure-Python engine, scanner and store stay the reference every
+//! test compares them with.
 
 use std::collections::HashMap;
 use std::fs::File;
