@@ -231,25 +231,7 @@ impl PyIntake {
             return Ok(None);
         };
         let lp = list.as_ptr();
-        // borrowed items, no reference counts touched: the list is not changed while the GIL is
-        // held and no Python code runs here
-        let at = |i: usize| -> Option<&[u8]> {
-            // SAFETY: i < len; PyList_GetItem returns a borrowed reference the list keeps alive
-            unsafe {
-                let o = ffi::PyList_GetItem(lp, i as ffi::Py_ssize_t);
-                if o.is_null() || ffi::PyUnicode_CheckExact(o) == 0 {
-                    ffi::PyErr_Clear();
-                    return None;
-                }
-                let mut size: ffi::Py_ssize_t = 0;
-                let data = ffi::PyUnicode_AsUTF8AndSize(o, &mut size);
-                if data.is_null() {
-                    ffi::PyErr_Clear(); // a lone surrogate: Python's set takes it
-                    return None;
-                }
-                Some(std::slice::from_raw_parts(data.cast::<u8>(), size as usize))
-            }
-        };
+        let at = |i: usize| borrowed_utf8(lp, i); // a lone surrogate: None, Python's set takes it
         let Some(changes) = self.inner.update_with(list.len(), at) else {
             return Ok(None);
         };
@@ -482,7 +464,9 @@ impl PyStore {
     fn counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for &p in &self.inner.pid_order {
-            let n = self.inner.by_pid[p as usize].as_ref().map_or(0, |b| b.len());
+            let n = self.inner.by_pid[p as usize]
+                .as_ref()
+                .map_or(0, |b| b.len());
             d.set_item(p, n)?;
         }
         Ok(d)
@@ -562,7 +546,10 @@ impl PyStore {
         }
         let index = PyDict::new(py);
         for i in 0..self.inner.indexes.len() {
-            let (pid, pos) = (self.inner.indexes[i].pid, self.inner.indexes[i].pos.to_vec());
+            let (pid, pos) = (
+                self.inner.indexes[i].pid,
+                self.inner.indexes[i].pos.to_vec(),
+            );
             let keys: Vec<(Box<[u32]>, Vec<u32>)> = self.inner.indexes[i]
                 .keys
                 .iter()

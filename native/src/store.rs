@@ -126,7 +126,10 @@ impl Store {
 
     /// Number a predicate (signed name, arity) as the grounder does.
     pub fn set_pid(&mut self, name: &[u8], arity: usize, pid: u32) {
-        self.pids.entry(Box::from(name)).or_default().push((arity, pid));
+        self.pids
+            .entry(Box::from(name))
+            .or_default()
+            .push((arity, pid));
     }
 
     pub fn pid(&self, name: &[u8], arity: usize) -> u32 {

@@ -147,16 +147,13 @@ def build(robot: RobotSpec, cfg: PourConfig, physics: PhysicsConfig) -> World:
         | ({"obstacles": cfg.obstacles.kind} if blocks else {}),
         table_top=table_top,
     )
-    place = None
-    if cfg.obstacles.kind == "between":
 
-        def place(model, data) -> None:
-            """The bottle clear of the robot's start pose (``obstacles.clear_bottle``)."""
-            robot = obstacles.robot_geoms(model, [source.body])
-            f, clear = obstacles.clear_bottle(
-                model, data, cfg.obstacles, dest_pos, src_world, robot
-            )
-            info.params["bottle_at"] = round(f, 4)
-            info.params["bottle_clear"] = round(clear, 4)
+    def place_bottle(model, data) -> None:
+        """The bottle clear of the robot's start pose (``obstacles.clear_bottle``)."""
+        robot = obstacles.robot_geoms(model, [source.body])
+        f, clear = obstacles.clear_bottle(model, data, cfg.obstacles, dest_pos, src_world, robot)
+        info.params["bottle_at"] = round(f, 4)
+        info.params["bottle_clear"] = round(clear, 4)
 
+    place = place_bottle if cfg.obstacles.kind == "between" else None
     return common.compile_world(spec, info, physics, q0, place=place)
