@@ -68,11 +68,14 @@ _LOOKAHEAD = 0.2
 _COLLISION_GROUP = 0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Proximity:
     """One close pair: signed distance ``d`` (m), witness points (world), the unit normal ``n``
     from ``p_b`` to ``p_a`` (the direction in which a grows the distance), and the robot bodies
-    (link names) ``p_a`` and ``p_b`` move with (``body_b`` is None for the scene)."""
+    (link names) ``p_a`` and ``p_b`` move with (``body_b`` is None for the scene).
+
+    Read it, never write it (not frozen: a frozen dataclass's ``__init__`` costs ~6 us against
+    ~1.5, and the narrow phase makes up to ``max_pairs`` of these every tick)."""
 
     d: float
     p_a: np.ndarray
@@ -426,7 +429,12 @@ class CollisionScene:
             if norm < 1e-9:  # touching: the centres' direction
                 v = d.geom_xpos[ga] - d.geom_xpos[gb]
                 norm = math.sqrt(v.dot(v)) or 1.0
-            n = v / norm if dist >= 0 else -v / norm
+            vx, vy, vz = v.tolist()
+            n = np.array(
+                [vx / norm, vy / norm, vz / norm]
+                if dist >= 0
+                else [-vx / norm, -vy / norm, -vz / norm]
+            )
             top = self._top.get(gb)
             if top is None:  # a robot shape: where it is now
                 R = d.geom_xmat[gb].reshape(3, 3)

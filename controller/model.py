@@ -51,6 +51,8 @@ class RobotModel:
         self._jacobians_ready = False
         #: frame -> its 6 x nv Jacobian since the last :meth:`update` (tasks and dampers share it)
         self._frame_jacobians: dict[int, np.ndarray] = {}
+        #: counts :meth:`update` calls: what is computed from the kinematics may be cached under it
+        self.version = 0
         #: the model's columns already in command order (the PR2's and the TIAGo's are)
         self._in_order = bool(np.array_equal(self.index, np.arange(n)))
 
@@ -87,6 +89,7 @@ class RobotModel:
         pin.computeJointJacobians(self.model, self.data, self._q)
         pin.updateFramePlacements(self.model, self.data)
         self._frame_jacobians.clear()
+        self.version += 1
 
     def placement(self, frame: int) -> pin.SE3:
         """World placement of a frame after :meth:`update` (a copy: later updates leave it be)."""
@@ -113,7 +116,8 @@ class RobotModel:
         J = self.frame_jacobian(frame).copy()
         if point is not None:
             r = np.asarray(point, dtype=float) - self.data.oMf[frame].translation
-            skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+            rx, ry, rz = r.tolist()
+            skew = np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]])
             J[:3] -= skew @ J[3:]
         return J
 

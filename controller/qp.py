@@ -22,6 +22,7 @@ same QP differently depending on the heap, which made reruns of a seed differ).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -36,6 +37,13 @@ _SLACK_BOX = 1.0e6
 _WARM = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 #: The solved status's name, looked up instead of formatted every tick.
 _STATUS = {proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED: "PROXQP_SOLVED"}
+
+
+def _finite(*arrays: np.ndarray) -> bool:
+    """Whether every entry is finite: a NaN or an infinity makes a sum NaN or infinite (a sum
+    can also overflow to infinity, which only numbers beyond any joint speed reach), and one sum
+    is a single pass where ``np.isfinite(x).all()`` makes a mask and reduces it."""
+    return all(math.isfinite(np.add.reduce(a, axis=None)) for a in arrays)
 
 
 @dataclass(frozen=True)
@@ -129,7 +137,7 @@ class FullBodyQP:
                 raise ValueError(f"inequality rows have shape {ineq.C.shape}, expected ({p}, {n})")
             C[:, :n] = ineq.C
             l_C = np.asarray(ineq.lower, dtype=float)
-            if not (np.isfinite(C).all() and np.isfinite(l_C).all()):
+            if not _finite(ineq.C, l_C):
                 raise ValueError("inequality rows contain NaN or infinity")
         row = 0
         for t in tasks:
@@ -138,7 +146,7 @@ class FullBodyQP:
                 raise ValueError(f"task rows have shape {t.A.shape}, expected ({k}, {n})")
             A[row : row + k, :n] = t.A
             row += k
-        if not (np.isfinite(A).all() and np.isfinite(b).all()):
+        if not _finite(A[:, :n], b):
             raise ValueError("task rows contain NaN or infinity")
         key = w_c.tobytes()
         if key != self._H_key:

@@ -20,13 +20,8 @@ import pinocchio as pin
 
 from controller.collision import CollisionScene, Proximity, warm
 from controller.config import FrameConfig, TaskConfig
-from controller.limits import (
-    acceleration_bounds,
-    collision_rows,
-    intersect,
-    position_bounds,
-    velocity_bounds,
-)
+from controller.limits import collision_rows
+from controller.limits.joint import JointBounds
 from controller.model import RobotModel
 from controller.qp import FullBodyQP
 from controller.tasks import FrameTwistTask
@@ -76,9 +71,15 @@ class Servo:
                 raise ValueError(f"frame {f.name!r}: robot has no arm {missing}")
         weights = np.array([task.weight_of(j) for j in model.joint_names])
         self.qp = FullBodyQP(weights)
+        #: velocity, position and acceleration limits, their constants computed once
+        self._bounds = JointBounds(
+            model.v_max, model.q_lower, model.q_upper, dt, task.position_gain, task.acceleration
+        )
         self.R_wc = np.eye(3)
         self.n_t = np.array([1.0, 0.0, 0.0])
         self.tasks: dict[str, list[FrameTwistTask]] = {}
+        #: frame -> (the model's kinematics version, its placement in C then)
+        self._placed_c: dict[str, tuple[int, pin.SE3]] = {}
         self.qdot = np.zeros(model.nv)
         self.started = False
         #: the run's collision model (None: no avoidance, or not built yet)
@@ -145,6 +146,7 @@ class Servo:
         self.R_wc = yaw_rotation(yaw)
         roles = {"source": source, "destination": destination}
         self.tasks = {}
+        self._placed_c.clear()
         self.holders = {}
         for f in self.task.frames:
             obj_name = roles.get(f.object, f.object) if f.object else None
@@ -172,9 +174,16 @@ class Servo:
         self.started = True
 
     def frame_placement_c(self, frame: str) -> pin.SE3:
-        """Placement of a controlled frame (its first arm's) in C, after kinematics."""
+        """Placement of a controlled frame (its first arm's) in C, after kinematics (once per
+        kinematics update: read it, never write it)."""
+        version = self.model.version
+        cached = self._placed_c.get(frame)
+        if cached is not None and cached[0] == version:
+            return cached[1]
         T = self.tasks[frame][0].placement(self.model)
-        return pin.SE3(self.R_wc.T @ T.rotation, self.R_wc.T @ T.translation)
+        T_c = pin.SE3(self.R_wc.T @ T.rotation, self.R_wc.T @ T.translation)
+        self._placed_c[frame] = (version, T_c)
+        return T_c
 
     def _twist_c(
         self, f: FrameConfig, b: Mapping[str, float], hints: Hints, done: dict[str, np.ndarray]
@@ -223,13 +232,7 @@ class Servo:
             xi_w = np.concatenate([self.R_wc @ xi_c[:3], self.R_wc @ xi_c[3:]])
             rows.extend(t.rows(m, xi_w) for t in self.tasks[f.name])
         unknown = [p for p in prims if _name(p) not in known_anywhere]
-        lo, hi = intersect(
-            [
-                velocity_bounds(m.v_max),
-                position_bounds(q, m.q_lower, m.q_upper, self.dt, self.task.position_gain),
-            ],
-            [acceleration_bounds(self.qdot, self.task.acceleration, self.dt)],
-        )
+        lo, hi = self._bounds(q, self.qdot)
         close: list[Proximity] = []
         ineq = None
         if self._collision_args is not None:

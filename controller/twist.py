@@ -122,15 +122,21 @@ def eq1_twist(
     ``towards`` is the horizontal unit vector source -> destination used by ``w+``/``w-``;
     ``rotate_sign`` (+1, -1 or 0) is the sign of the rotation ``r~`` asks for.
     """
-    v = gains.alpha * np.array(
-        [b["x+"] - b["x-"], b["y+"] - b["y-"], b["z+"] - b["z-"]], dtype=float
-    )
+    # Python floats: the same products and sums, in the same order, as the vector expressions
+    # above (every step one IEEE operation either way), at a fifth of numpy's per-call cost
+    alpha, beta = float(gains.alpha), float(gains.beta)
+    v = [alpha * float(b["x+"] - b["x-"]), alpha * float(b["y+"] - b["y-"])]
+    v.append(alpha * float(b["z+"] - b["z-"]))
     if towards is not None:
-        v = v + gains.alpha * (b["w+"] - b["w-"]) * np.asarray(towards, dtype=float)
-    r = b["r+"] - b["r-"] + b["r~"] * float(np.sign(rotate_sign))
-    w = np.asarray(n_t, float) * (gains.beta * b["t+"] - gains.gamma * b["t-"])
-    w = w + np.asarray(n_z, float) * gains.beta * r
-    return np.concatenate([v, w])
+        k = alpha * float(b["w+"] - b["w-"])
+        v = [
+            vi + k * ti for vi, ti in zip(v, np.asarray(towards, dtype=float).tolist(), strict=True)
+        ]
+    r = float(b["r+"] - b["r-"] + b["r~"] * float(np.sign(rotate_sign)))
+    tilt = float(beta * b["t+"] - gains.gamma * b["t-"])
+    n_t_, n_z_ = np.asarray(n_t, float).tolist(), np.asarray(n_z, float).tolist()
+    w = [a * tilt + c * beta * r for a, c in zip(n_t_, n_z_, strict=True)]
+    return np.array(v + w)
 
 
 def eq3_twist(b: Mapping[str, float], gains: Gains, n_p: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ with xi_d = (v_d, w_d) from eq. (1) or (3), rotated from the common frame into w
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -39,10 +39,17 @@ class FrameTwistTask:
     offset: pin.SE3
     linear_weight: float = 1.0e4
     angular_weight: float = 1.0e4
+    #: (model, its ``version``, the placement then): computed once per kinematics update
+    _placed: tuple = field(default=(None, -1, None), init=False, repr=False, compare=False)
 
     def placement(self, model: RobotModel) -> pin.SE3:
-        """World placement of the controlled frame after ``model.update``."""
-        return model.placement(self.frame) * self.offset
+        """World placement of the controlled frame after ``model.update`` (computed once per
+        update: the twist, the rows and the trace all ask for it; read it, never write it)."""
+        m, version, T = self._placed
+        if m is not model or version != model.version:
+            T = model.placement(self.frame) * self.offset
+            self._placed = (model, model.version, T)
+        return T
 
     def rows(self, model: RobotModel, twist_world: np.ndarray) -> TaskRows:
         """The six rows ``J_p qdot = xi_d`` for the current kinematics of ``model``."""

@@ -148,3 +148,37 @@ def test_a_task_table_with_a_bad_entry_is_refused_with_the_entry_named():
     raw = {"frames": [{"name": "source", "arms": ["right"], "primitives": {"tip": "t-*fast"}}]}
     with pytest.raises(ValueError, match="tip"):
         parse_task(raw)
+
+
+def _eq1_vectors(b, gains, n_t, n_z, towards=None, rotate_sign=0.0):
+    """Eq. (1) written as numpy vector expressions (the reference of the float version)."""
+    v = gains.alpha * np.array([b["x+"] - b["x-"], b["y+"] - b["y-"], b["z+"] - b["z-"]])
+    if towards is not None:
+        v = v + gains.alpha * (b["w+"] - b["w-"]) * np.asarray(towards, dtype=float)
+    r = b["r+"] - b["r-"] + b["r~"] * float(np.sign(rotate_sign))
+    w = np.asarray(n_t, float) * (gains.beta * b["t+"] - gains.gamma * b["t-"])
+    w = w + np.asarray(n_z, float) * gains.beta * r
+    return np.concatenate([v, w])
+
+
+def test_eq1_is_bit_identical_to_its_vector_form():
+    """The tick's eq. (1) on Python floats gives exactly the bits of the vector expressions
+    (closed-loop reruns of a seed depend on it), for random token values, axes and gains."""
+    rng = np.random.default_rng(3)
+    tokens = sorted({t for t in TABLE.values()} | {"w+", "w-", "r~"})
+    for _ in range(500):
+        b = dict.fromkeys(tokens, 0.0)
+        for t in rng.choice(tokens, size=rng.integers(0, 5), replace=False):
+            b[t] = float(rng.choice([1.0, 0.2, 3.0, rng.uniform(0, 4)]))
+        b = {
+            **dict.fromkeys(("x+", "x-", "y+", "y-", "z+", "z-", "t+", "t-", "r+", "r-"), 0.0),
+            **b,
+        }
+        g = Gains(*rng.uniform(0.001, 2.0, 4))
+        n_t, n_z = rng.normal(size=3), rng.normal(size=3)
+        towards = rng.normal(size=3) if rng.random() < 0.5 else None
+        sign = float(rng.choice([-2.0, 0.0, 0.5]))
+        got = eq1_twist(b, g, n_t, n_z, towards, sign)
+        want = _eq1_vectors(b, g, n_t, n_z, towards, sign)
+        assert got.dtype == want.dtype and got.shape == (6,)
+        assert got.tobytes() == want.tobytes()
