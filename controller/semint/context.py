@@ -56,7 +56,7 @@ class Context:
     def counts(self) -> Counts:
         """This cycle's substance counts (computed once, on first use)."""
         if self._counts is None:
-            self._counts = count(self.scene)
+            self._counts = count(self.scene, self.inside_source)
         return self._counts
 
     @property
@@ -94,13 +94,19 @@ class Context:
 
     @cached_property
     def source_local(self) -> np.ndarray:
-        """This cycle's substance points in the source's own frame (z along its height axis)."""
+        """This cycle's substance points in the source's own frame (z along its height axis).
+
+        Computed once a cycle and shared: the counts' containment test, ``leaving`` and the
+        memory for the next cycle all read it.
+        """
         return self.scene.source.to_local(self.scene.points)
 
     @cached_property
     def inside_source(self) -> np.ndarray:
         """Mask of this cycle's substance points inside the source's volume (computed once)."""
-        return self.scene.source.contains(self.scene.points)
+        if len(self.scene.points) == 0:
+            return np.zeros(0, dtype=bool)
+        return self.scene.source.contains_local(self.source_local)
 
     def remember(self) -> None:
         """Store this cycle's measurements for the next one (call once, after the facts)."""

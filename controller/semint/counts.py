@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from controller.semint.scene import Scene
 
 
@@ -33,20 +35,29 @@ class Counts:
         return self.out_of_source - self.in_destination - self.spilled
 
 
-def count(scene: Scene) -> Counts:
-    """Classify every point of the substance against the two containers."""
+def count(scene: Scene, in_source: np.ndarray | None = None) -> Counts:
+    """Classify every point of the substance against the two containers.
+
+    ``in_source``: the mask of the points inside the source's volume, when the caller has it
+    already (a SEMINT cycle shares it with its other measurements; see ``Context``).
+    """
     pts = scene.points
     n = len(pts)
     if n == 0:
         return Counts(0, 0, 0, 0)
     in_dst = scene.destination.contains(pts)
-    in_src = scene.source.contains(pts)
+    in_src = scene.source.contains(pts) if in_source is None else in_source
     if scene.source.room_above:
         # a board's holding volume reaches over the bowl it is tipped into: what lies in the
         # bowl is in the bowl, even under the board's far end
-        in_src &= ~in_dst
+        in_src = in_src & ~in_dst  # not in place: the caller's mask stays the volume's
     else:
-        in_dst &= ~in_src
+        in_dst = in_dst & ~in_src
     below_rim = pts[:, 2] < scene.destination.top_z()
-    spilled = ~in_src & ~in_dst & below_rim
-    return Counts(int(in_src.sum()), int(in_dst.sum()), int(spilled.sum()), n)
+    spilled = below_rim & ~(in_src | in_dst)
+    return Counts(_ones(in_src), _ones(in_dst), _ones(spilled), n)
+
+
+def _ones(mask: np.ndarray) -> int:
+    """How many points a mask selects (``count_nonzero``: a quarter of ``sum``'s cost)."""
+    return int(np.count_nonzero(mask))

@@ -7,6 +7,7 @@ container is its bounding box with the opening on the local +z face.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,16 +40,25 @@ class Box:
         """Boolean mask of the points (n, 3) inside the box."""
         if len(points) == 0:
             return np.zeros(0, dtype=bool)
-        local = self.to_local(points)
+        return self.contains_local(self.to_local(points))
+
+    def contains_local(self, local: np.ndarray) -> np.ndarray:
+        """Boolean mask of points inside the box, given already in its frame (:meth:`to_local`).
+
+        For a caller that needs the local points anyway (SEMINT transforms the substance into
+        the source's frame once a cycle). The per-axis masks are and-ed column by column: the
+        same booleans as ``.all(axis=1)``, at a third of its cost on a few hundred points.
+        """
+        m = np.abs(local) <= self.half
         if not self.room_above:
-            return (np.abs(local) <= self.half).all(axis=1)
-        inside_xy = (np.abs(local[:, :2]) <= self.half[:2]).all(axis=1)
+            return m[:, 0] & m[:, 1] & m[:, 2]
         z = local[:, 2]
-        return inside_xy & (z >= -self.half[2]) & (z <= self.half[2] + self.room_above)
+        return m[:, 0] & m[:, 1] & (z >= -self.half[2]) & (z <= self.half[2] + self.room_above)
 
     def rim(self, fraction: float = 1.0, corners: bool = False) -> np.ndarray:
         """Four points of the opening (+z face): edge midpoints, or corners, scaled by fraction."""
-        hx, hy, hz = self.half[0] * fraction, self.half[1] * fraction, self.half[2]
+        h0, h1, hz = self.half.tolist()  # Python floats: the array is built 3x faster
+        hx, hy = h0 * fraction, h1 * fraction
         if corners:
             local = np.array([[hx, hy, hz], [hx, -hy, hz], [-hx, hy, hz], [-hx, -hy, hz]])
         else:
@@ -63,18 +73,36 @@ class Box:
         """Centre of the -z face."""
         return self.pos - self.R[:, 2] * self.half[2]
 
+    def bottom_centre_z(self) -> float:
+        """Height of the -z face's centre: ``bottom_centre()[2]``, without the 3-vector."""
+        return float(self.pos[2]) - float(self.R[2, 2]) * float(self.half[2])
+
+    def _height_extent(self) -> float:
+        """Half the box's vertical extent: ``np.abs(R[2]) @ half`` in Python floats.
+
+        The same products summed in the same order as numpy's dot of two 3-vectors (BLAS
+        ``ddot``: left to right, no fused multiply-add), so the same bits, at a fifth of the
+        cost (``tests/controller/test_semint_fast.py`` checks it).
+        """
+        (r0, r1, r2), (h0, h1, h2) = self.R[2].tolist(), self.half.tolist()
+        return abs(r0) * h0 + abs(r1) * h1 + abs(r2) * h2
+
     def top_z(self) -> float:
         """Height of the highest corner (for an upright container: its rim)."""
-        return float(self.pos[2] + np.abs(self.R[2]) @ self.half)
+        return float(self.pos[2]) + self._height_extent()
 
     def bottom_z(self) -> float:
         """Height of the lowest corner (for a tilted container: its lip, not its bottom)."""
-        return float(self.pos[2] - np.abs(self.R[2]) @ self.half)
+        return float(self.pos[2]) - self._height_extent()
 
     def distance_to(self, point: np.ndarray) -> float:
         """Euclidean distance from a point to the box (0 inside)."""
         local = self.to_local(np.asarray(point, dtype=float)[None])[0]
-        return float(np.linalg.norm(np.maximum(np.abs(local) - self.half, 0.0)))
+        # the norm of the 3-vector in Python floats: numpy's is the square root of a dot
+        # summed left to right (BLAS ddot), the same bits as this sum
+        (x, y, z), (hx, hy, hz) = local.tolist(), self.half.tolist()
+        ex, ey, ez = max(abs(x) - hx, 0.0), max(abs(y) - hy, 0.0), max(abs(z) - hz, 0.0)
+        return math.sqrt(ex * ex + ey * ey + ez * ez)
 
 
 @dataclass
