@@ -8,10 +8,13 @@ shrunk to ``dest_opening_fraction`` (the authors' 0.85 and 0.65).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controller.semint.context import Context
 from controller.semint.facts import Fact
+from controller.semint.scene import horizontal_distance
 
 
 def pouring_point(ctx: Context) -> np.ndarray:
@@ -20,9 +23,27 @@ def pouring_point(ctx: Context) -> np.ndarray:
     if p is None:
         s = ctx.scene
         rim = s.source.rim(ctx.config.source_rim_fraction, corners=s.has_edges)
-        d2 = ((rim - s.destination.pos) ** 2).sum(axis=1)
-        p = ctx.cache["pouring_point"] = rim[int(np.argmin(d2))]
+        p = ctx.cache["pouring_point"] = rim[nearest(rim, s.destination.pos)]
     return p  # type: ignore[return-value]
+
+
+def nearest(points: np.ndarray, target: np.ndarray) -> int:
+    """Index of the point (k, 3) nearest ``target`` (3,): ``np.argmin`` of the squared distances.
+
+    In Python floats, for a handful of points: the squares summed x, y, z as numpy's
+    ``((points - target) ** 2).sum(axis=1)`` sums them (the same bits), the first of equal
+    distances chosen, and a NaN chosen first, as ``argmin`` does.
+    """
+    tx, ty, tz = target.tolist()
+    best, best_d2 = 0, math.inf
+    for i, (x, y, z) in enumerate(points.tolist()):
+        dx, dy, dz = x - tx, y - ty, z - tz
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 != d2:  # NaN
+            return i
+        if d2 < best_d2:
+            best, best_d2 = i, d2
+    return best
 
 
 def lowest_rim_point(ctx: Context) -> np.ndarray:
@@ -36,9 +57,11 @@ def opening_within(ctx: Context) -> list[Fact]:
     """hasOpeningWithin(src,dest); value: horizontal distance of the pouring point to the centre."""
     p = pouring_point(ctx)
     dst = ctx.scene.destination
-    local = dst.to_local(p[None])[0]
-    inside = bool((np.abs(local[:2]) < dst.half[:2] * ctx.config.dest_opening_fraction).all())
-    d = float(np.linalg.norm(p[:2] - dst.pos[:2]))
+    # the comparisons in Python floats (the same products and tests as on the arrays)
+    (x, y, _), (hx, hy, _) = dst.to_local(p[None])[0].tolist(), dst.half.tolist()
+    f = ctx.config.dest_opening_fraction
+    inside = abs(x) < hx * f and abs(y) < hy * f
+    d = horizontal_distance(p, dst.pos)
     return [Fact("hasOpeningWithin", (ctx.src, ctx.dest), inside, d)]
 
 

@@ -8,22 +8,21 @@ source's opening point nearest to the destination (the pouring lip) to the desti
 
 from __future__ import annotations
 
-import numpy as np
-
 from controller.semint.context import Context
 from controller.semint.facts import Fact
 from controller.semint.opening import pouring_point
+from controller.semint.scene import horizontal_distance
 
 
 def near(ctx: Context) -> list[Fact]:
     """near(src,dest): centres at most ``near_m`` apart horizontally; value: distance (m)."""
-    d = float(np.linalg.norm(ctx.scene.source.pos[:2] - ctx.scene.destination.pos[:2]))
+    d = horizontal_distance(ctx.scene.source.pos, ctx.scene.destination.pos)
     return [Fact("near", (ctx.src, ctx.dest), d <= ctx.config.near_m, d)]
 
 
 def above(ctx: Context) -> list[Fact]:
     """above / farAbove(src,dest): clearance of the source bottom over the destination rim (m)."""
-    clearance = float(ctx.scene.source.bottom_centre()[2] - ctx.scene.destination.top_z())
+    clearance = ctx.scene.source.bottom_centre_z() - ctx.scene.destination.top_z()
     args = (ctx.src, ctx.dest)
     return [
         Fact("above", args, clearance > 0.0, clearance),
@@ -41,10 +40,10 @@ def clears_rim(ctx: Context) -> list[Fact]:
 
 def direction(ctx: Context) -> list[Fact]:
     """leftOf / rightOf / inFrontOf / behind(dest,src): offset per axis beyond the tolerance (m)."""
-    offset = ctx.scene.destination.pos[:2] - pouring_point(ctx)[:2]
+    (px, py, _), (cx, cy, _) = pouring_point(ctx).tolist(), ctx.scene.destination.pos.tolist()
+    dx, dy = cx - px, cy - py  # the offset, in Python floats (the same differences)
     tol = ctx.config.placement_tolerance_m
     args = (ctx.dest, ctx.src)
-    dx, dy = float(offset[0]), float(offset[1])
     return [
         Fact("inFrontOf", args, dx > tol, dx, negatable=False),
         Fact("behind", args, dx < -tol, -dx, negatable=False),

@@ -105,6 +105,18 @@ class Box:
         return math.sqrt(ex * ex + ey * ey + ez * ez)
 
 
+def horizontal_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """``float(np.linalg.norm(a[:2] - b[:2]))`` in Python floats, for two points (3,).
+
+    numpy's norm of a 2-vector is the square root of its dot with itself, summed left to right
+    (BLAS ``ddot``, no fused multiply-add): this is the same sum, so the same bits, without the
+    four numpy calls (``tests/controller/test_semint_fast.py`` checks it).
+    """
+    (ax, ay, _), (bx, by, _) = a.tolist(), b.tolist()
+    dx, dy = ax - bx, ay - by
+    return math.sqrt(dx * dx + dy * dy)
+
+
 @dataclass
 class Scene:
     """One snapshot for SEMINT: roles, containers, substances and the robot's tool points (in C)."""
