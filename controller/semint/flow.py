@@ -49,11 +49,16 @@ def spilling(ctx: Context) -> list[Fact]:
     new = max(0, ctx.counts.spilled - prev.spilled) if prev else 0
     total = ctx.scene.total or ctx.counts.total
     burst = total > 0 and new > cfg.spilling_fraction * total
+    trickle = cfg.spilling_cycles > 0 and _growing(ctx) >= cfg.spilling_cycles
+    return [Fact("isSpilling", (ctx.scene.substance,), burst or trickle, new)]
+
+
+def _growing(ctx: Context) -> int:
+    """In how many of the last ``spilling_window`` cycles the spilled count grew (a trickle)."""
+    cfg = ctx.config
     history = [c.spilled for c in list(ctx.memory.counts)[-(cfg.spilling_window - 1) :]]
     series = [*history, ctx.counts.spilled]
-    growing = sum(1 for a, b in zip(series, series[1:], strict=False) if b > a)
-    trickle = cfg.spilling_cycles > 0 and growing >= cfg.spilling_cycles
-    return [Fact("isSpilling", (ctx.scene.substance,), burst or trickle, new)]
+    return sum(1 for a, b in zip(series, series[1:], strict=False) if b > a)
 
 
 def moves_up(ctx: Context) -> list[Fact]:

@@ -44,29 +44,55 @@ class Interpreter:
             raise ValueError(f"SEMINT cannot compute {sorted(unknown)}; known: {known}")
         self.static = list(static)
         self.memory = Memory()
-        self._plans: dict[frozenset[str], list[str]] = {}
+        #: (always, queries) -> the plan of a cycle; the theory asks the same few queries cycle
+        #: after cycle, so parsing them and choosing the families is done once per combination.
+        self._plans: dict[tuple[frozenset[str], tuple[str, ...]], _Plan] = {}
+
+    def _plan(self, queries: tuple[str, ...]) -> _Plan:
+        """The wanted predicates, the families to run and the unknown queries for ``queries``."""
+        key = (self.always, queries)
+        plan = self._plans.get(key)
+        if plan is None:
+            if len(self._plans) >= _MAX_PLANS:  # a bound, should queries never repeat
+                self._plans.clear()
+            queried = {predicate_of(q) for q in queries}
+            wanted = self.always | (queried & PREDICATES)
+            unknown = sorted(queried - PREDICATES)
+            plan = self._plans[key] = _Plan(wanted, families_for(wanted), unknown)
+        return plan
 
     def step(self, scene: Scene, queries: Iterable[str] = ()) -> Interpretation:
         """Facts for ``scene``, given the ``Q_`` conclusions of the previous cycle."""
-        queried = {predicate_of(q) for q in queries}
-        unknown = sorted(queried - PREDICATES)
-        wanted = self.always | (queried & PREDICATES)
+        plan = self._plan(tuple(queries))
+        wanted = plan.wanted
         ctx = Context(scene, self.config, self.memory)
-        names = self._plans.get(wanted)
-        if names is None:
-            names = self._plans[wanted] = families_for(wanted)
         facts: list[Fact] = []
-        for name in names:
-            preds, family = FAMILIES[name]
-            facts.extend(f for f in family(ctx) if f.predicate in wanted)
+        for name in plan.names:
+            family = FAMILIES[name][1]  # looked up each cycle: the registry may be wrapped
+            facts.extend([f for f in family(ctx) if f.predicate in wanted])
         if len(scene.points):
             ctx.remember()
         literals: dict[str, float | None] = {}
-        computed = {f.atom for f in facts}
-        for lit in self.static:
-            if lit.lstrip("-") not in computed:
-                literals[lit] = None
+        if self.static:
+            computed = {f.atom for f in facts}
+            for lit in self.static:
+                if lit.lstrip("-") not in computed:
+                    literals[lit] = None
         for f in facts:
-            if f.literal is not None:
-                literals[f.literal] = None if f.value is None else float(f.value)
-        return Interpretation(facts, literals, names, unknown)
+            literal = f.literal
+            if literal is not None:
+                literals[literal] = None if f.value is None else float(f.value)
+        return Interpretation(facts, literals, plan.names, list(plan.unknown))
+
+
+#: Plans kept per interpreter before the memo starts afresh.
+_MAX_PLANS = 256
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What one combination of queries asks of a cycle (see :meth:`Interpreter._plan`)."""
+
+    wanted: frozenset[str]
+    names: list[str]
+    unknown: list[str]
