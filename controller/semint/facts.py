@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Fact:
     """``pred(args)`` holds or not; ``value`` is the measurement that decided it (for the trace).
 
@@ -21,8 +21,25 @@ class Fact:
     #: ``pred(a,b)`` without sign (computed once: facts are built and read every cycle).
     atom: str = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "atom", f"{self.predicate}({','.join(self.args)})")
+    def __init__(
+        self,
+        predicate: str,
+        args: tuple[str, ...],
+        holds: bool,
+        value: float | None = None,
+        negatable: bool = True,
+    ) -> None:
+        # A frozen dataclass's own __init__ sets each field through object.__setattr__, a call
+        # apiece; one update of the instance's dict sets the same attributes at half the cost
+        # (SEMINT builds some 16 facts a cycle). Frozen all the same: assignment still raises.
+        self.__dict__.update(
+            predicate=predicate,
+            args=args,
+            holds=holds,
+            value=value,
+            negatable=negatable,
+            atom=f"{predicate}({','.join(args)})",
+        )
 
     @property
     def literal(self) -> str | None:
