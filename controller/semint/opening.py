@@ -47,10 +47,16 @@ def nearest(points: np.ndarray, target: np.ndarray) -> int:
 
 
 def lowest_rim_point(ctx: Context) -> np.ndarray:
-    """The lowest point of the source's rim (its corner when it has edges): where it pours."""
-    s = ctx.scene
-    rim = s.source.rim(1.0, corners=s.has_edges)
-    return rim[int(np.argmin(rim[:, 2]))]
+    """The lowest point of the source's rim (its corner when it has edges): where it pours.
+
+    Computed once a cycle: the retained ball's families and ``aligned`` all measure from it.
+    """
+    p = ctx.cache.get("lowest_rim_point")
+    if p is None:
+        s = ctx.scene
+        rim = s.source.rim(1.0, corners=s.has_edges)
+        p = ctx.cache["lowest_rim_point"] = rim[int(np.argmin(rim[:, 2]))]
+    return p  # type: ignore[return-value]
 
 
 def opening_within(ctx: Context) -> list[Fact]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -57,13 +58,8 @@ class Box:
 
     def rim(self, fraction: float = 1.0, corners: bool = False) -> np.ndarray:
         """Four points of the opening (+z face): edge midpoints, or corners, scaled by fraction."""
-        h0, h1, hz = self.half.tolist()  # Python floats: the array is built 3x faster
-        hx, hy = h0 * fraction, h1 * fraction
-        if corners:
-            local = np.array([[hx, hy, hz], [hx, -hy, hz], [-hx, hy, hz], [-hx, -hy, hz]])
-        else:
-            local = np.array([[hx, 0, hz], [-hx, 0, hz], [0, hy, hz], [0, -hy, hz]])
-        return local @ self.R.T + self.pos
+        h0, h1, hz = self.half.tolist()
+        return _rim_local(h0 * fraction, h1 * fraction, hz, corners) @ self.R.T + self.pos
 
     def opening_centre(self) -> np.ndarray:
         """Centre of the +z face."""
@@ -103,6 +99,18 @@ class Box:
         (x, y, z), (hx, hy, hz) = local.tolist(), self.half.tolist()
         ex, ey, ez = max(abs(x) - hx, 0.0), max(abs(y) - hy, 0.0), max(abs(z) - hz, 0.0)
         return math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+@lru_cache(maxsize=64)
+def _rim_local(hx: float, hy: float, hz: float, corners: bool) -> np.ndarray:
+    """The rim points of :meth:`Box.rim` in the box's frame (read-only, made once per size:
+    every cycle asks for the same few boxes' rims)."""
+    if corners:
+        local = np.array([[hx, hy, hz], [hx, -hy, hz], [-hx, hy, hz], [-hx, -hy, hz]])
+    else:
+        local = np.array([[hx, 0, hz], [-hx, 0, hz], [0, hy, hz], [0, -hy, hz]])
+    local.setflags(write=False)
+    return local
 
 
 def horizontal_distance(a: np.ndarray, b: np.ndarray) -> float:
