@@ -50,7 +50,7 @@ class Box:
         the source's frame once a cycle). The per-axis masks are and-ed column by column: the
         same booleans as ``.all(axis=1)``, at a third of its cost on a few hundred points.
         """
-        m = np.abs(local) <= self.half
+        m = np.abs(local) <= _rows_of(*self.half.tolist(), len(local))
         if not self.room_above:
             return m[:, 0] & m[:, 1] & m[:, 2]
         z = local[:, 2]
@@ -99,6 +99,18 @@ class Box:
         (x, y, z), (hx, hy, hz) = local.tolist(), self.half.tolist()
         ex, ey, ez = max(abs(x) - hx, 0.0), max(abs(y) - hy, 0.0), max(abs(z) - hz, 0.0)
         return math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+@lru_cache(maxsize=64)
+def _rows_of(x: float, y: float, z: float, n: int) -> np.ndarray:
+    """``[x, y, z]`` repeated in ``n`` rows (read-only, made once per size and count).
+
+    numpy compares an (n, 3) array with a (3,) one row by row, n inner loops of 3 elements,
+    five times slower than with an (n, 3) one; the values compared are the same.
+    """
+    rows = np.tile([x, y, z], (n, 1))
+    rows.setflags(write=False)
+    return rows
 
 
 @lru_cache(maxsize=64)
