@@ -58,7 +58,9 @@ class Interpreter:
             queried = {predicate_of(q) for q in queries}
             wanted = self.always | (queried & PREDICATES)
             unknown = sorted(queried - PREDICATES)
-            plan = self._plans[key] = _Plan(wanted, families_for(wanted), unknown)
+            names = families_for(wanted)
+            whole = [FAMILIES[name][0] <= wanted for name in names]
+            plan = self._plans[key] = _Plan(wanted, names, whole, unknown)
         return plan
 
     def step(self, scene: Scene, queries: Iterable[str] = ()) -> Interpretation:
@@ -67,9 +69,12 @@ class Interpreter:
         wanted = plan.wanted
         ctx = Context(scene, self.config, self.memory)
         facts: list[Fact] = []
-        for name in plan.names:
+        for name, whole in zip(plan.names, plan.whole, strict=True):
             family = FAMILIES[name][1]  # looked up each cycle: the registry may be wrapped
-            facts.extend([f for f in family(ctx) if f.predicate in wanted])
+            if whole:  # every predicate of the family is wanted: nothing to filter
+                facts.extend(family(ctx))
+            else:
+                facts.extend([f for f in family(ctx) if f.predicate in wanted])
         if len(scene.points):
             ctx.remember()
         literals: dict[str, float | None] = {}
@@ -95,4 +100,6 @@ class _Plan:
 
     wanted: frozenset[str]
     names: list[str]
+    #: Per family: whether all its predicates are wanted (its facts need no filtering).
+    whole: list[bool]
     unknown: list[str]

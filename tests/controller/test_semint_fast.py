@@ -19,6 +19,7 @@ from controller.semint import Box, Interpreter, Scene, SemintConfig
 from controller.semint.context import Context, Memory
 from controller.semint.counts import Counts, count
 from controller.semint.facts import Fact
+from controller.semint.families import FAMILIES
 from controller.semint.opening import lowest_rim_point, nearest, pouring_point
 from controller.semint.scene import horizontal_distance
 
@@ -253,3 +254,13 @@ def test_the_plan_follows_the_queries_of_each_cycle():
     assert again.unknown_queries == ["nope"]
     assert interp.step(s).families == ["near"]
     assert interp.step(s, iter(["Q_upright(cup)"])).families == ["near", "upright"]
+
+
+def test_every_family_makes_only_its_own_predicates():
+    """The interpreter filters a family's facts only when some of its predicates are unwanted."""
+    for seed in SEEDS[::10]:
+        s = random_scene(seed)
+        for cfg in (SemintConfig(), SemintConfig(close_to_opening_from="rim")):
+            ctx = Context(s, cfg, Memory())
+            for preds, family in FAMILIES.values():
+                assert {f.predicate for f in family(ctx)} <= preds
