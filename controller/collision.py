@@ -424,12 +424,15 @@ class CollisionScene:
         for dist, i, ft in found[: self.max_pairs]:
             ga, gb = self._pairs[i]
             p_a, p_b = ft[:3], ft[3:]
-            v = p_a - p_b
-            norm = math.sqrt(v.dot(v))  # np.linalg.norm's own sum, without its checks
+            # Python floats: the same differences, and the 3-vector dot summed left to right as
+            # numpy's (BLAS ddot, no fused multiply-add; tests/controller/test_semint_fast.py
+            # checks that order), so the same bits as the vector expressions at a third the cost
+            ax, ay, az, bx, by, bz = ft.tolist()
+            vx, vy, vz = ax - bx, ay - by, az - bz
+            norm = math.sqrt(vx * vx + vy * vy + vz * vz)
             if norm < 1e-9:  # touching: the centres' direction
-                v = d.geom_xpos[ga] - d.geom_xpos[gb]
-                norm = math.sqrt(v.dot(v)) or 1.0
-            vx, vy, vz = v.tolist()
+                vx, vy, vz = (d.geom_xpos[ga] - d.geom_xpos[gb]).tolist()
+                norm = math.sqrt(vx * vx + vy * vy + vz * vz) or 1.0
             n = np.array(
                 [vx / norm, vy / norm, vz / norm]
                 if dist >= 0

@@ -275,3 +275,22 @@ def test_damper_rows_are_the_witness_points_jacobians_along_the_normal(pr2, star
         assert rows.lower[k] == pytest.approx(-0.05 * (p.d - d_s) / (d_i - d_s))
     assert np.all(rows.slack_weight == 1e8)
     assert collision_rows(pr2, [], 0.03, 0.1, 0.05, 1e8).C.shape == (0, pr2.nv)
+
+
+def test_close_pair_normals_are_the_vector_formula():
+    """``close_pairs`` builds each normal from MuJoCo's fromto in Python floats; it must be the
+    bits of the vector expression it replaced (v = p_a - p_b, v / sqrt(v . v)), since the damper
+    rows and so every rerun of a seed depend on them."""
+    import math
+
+    rng = np.random.default_rng(5)
+    for _ in range(20000):
+        ft = rng.normal(scale=rng.choice([1e-3, 0.1, 1.0]), size=6)
+        p_a, p_b = ft[:3], ft[3:]
+        v = p_a - p_b
+        want = v / math.sqrt(v.dot(v))
+        ax, ay, az, bx, by, bz = ft.tolist()
+        vx, vy, vz = ax - bx, ay - by, az - bz
+        norm = math.sqrt(vx * vx + vy * vy + vz * vz)
+        got = np.array([vx / norm, vy / norm, vz / norm])
+        assert got.tobytes() == want.tobytes()
