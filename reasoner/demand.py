@@ -239,6 +239,9 @@ class DemandGrounder:
                         self.loaders.setdefault(mp, []).append((fp, pos))
         #: predicate number -> name with its sign (``-near``): a fact's text from its atom
         self.names = {p: sig[0] for sig, p in base_grounder.pids.items()}
+        #: the compiled grounder of this program (``Theory.compiled_grounder``): None until
+        #: made, False when the core is absent or refuses it
+        self.compiled: object | None = None
 
     def stale(self, counts: dict[int, int]) -> bool:
         """Whether some predicate's facts grew or shrank past the plan (4x and by more than 16)."""

@@ -132,6 +132,11 @@ class FactStore:
             entry[f] = e
             take(e)
 
+    def compiled_tables(self) -> Any:
+        """The ``kbs_native.FactStore`` when it holds the facts (the last update was native),
+        else None (the Python tables hold them)."""
+        return self._compiled if self._given is None else None
+
     def given(self) -> list[Hashable]:
         """The facts of the last update, as given (distinct)."""
         if self._given is None:

@@ -99,6 +99,8 @@ class Grounder:
         self.specs: list[set[tuple[int, ...]]] = [set() for _ in self.pids]
         self.triggers: list[list[tuple[int, object]]] = [[] for _ in self.pids]
         self.builders: list[object] = []
+        #: what each template's instances are reported as (None: the template itself)
+        self.build_as = build_as
         for t in templates:
             for lit in (t.head, *t.body):
                 self.pid(lit.signature)
@@ -112,12 +114,16 @@ class Grounder:
         self.waiting: dict[tuple[int, tuple], list[int]] = {}
         self.g_heads: list[tuple[int, tuple]] = []
         self.g_count: list[int] = []
+        #: every ground rule as (head atom, distinct body atoms), in order (for the compiled one)
+        self.static_atoms: list[tuple[tuple[int, tuple], list[tuple[int, tuple]]]] = []
         for head, body in static_rules:
             h = self.atom(head)
             if not body:
                 self.static_heads.append(h)
+                self.static_atoms.append((h, []))
                 continue
             atoms = list(dict.fromkeys(self.atom(b) for b in body))
+            self.static_atoms.append((h, atoms))
             g = len(self.g_heads)
             self.g_heads.append(h)
             self.g_count.append(len(atoms))
@@ -178,12 +184,12 @@ class Grounder:
         self.builders.append(ns["build"])
 
         for i in range(len(t.body)):
-            order = self._order(t.body, i)
+            order = self.join_order(t.body, i)
             fn = self._plan(t.body, order, term, var_slot, nv, ti)
             self.triggers[self.pid(t.body[i].signature)].append((ti, fn))
 
     @staticmethod
-    def _order(body: tuple[Literal, ...], first: int) -> list[int]:
+    def join_order(body: tuple[Literal, ...], first: int) -> list[int]:
         """Delta literal first, then greedily the literal with most bound (or constant) args."""
         bound = {a for a in body[first].args if a.startswith("?")}
         order = [first]

@@ -16,12 +16,13 @@ from types import ModuleType
 
 from . import engine
 from .engine import Conclusions, Options
-from .syntax import DEFEATER, STRICT
+from .grounding import Grounder
+from .syntax import DEFEATER, STRICT, Literal
 
 #: The engine names ``Options.engine`` takes: ``auto`` is the native one where it is built.
 ENGINES = ("auto", "python", "native")
 #: The core this Python side calls (native/Cargo.toml's version): an older build is not used.
-CORE_VERSION = "0.4.0"
+CORE_VERSION = "0.5.0"
 
 
 @functools.cache
@@ -56,6 +57,71 @@ def fact_store(pids: dict, parse: object) -> object | None:
     the core."""
     core = module()
     return core.FactStore(pids, parse) if core is not None else None
+
+
+def compiled_grounder(
+    g: Grounder,
+    statics: dict[str, int],
+    kinds: list[int],
+    origin: list[int] | None = None,
+    loaders: dict[int, list[tuple[int, tuple[int, ...]]]] | None = None,
+) -> object | None:
+    """A ``kbs_native.Grounder`` running ``g``'s plans (the same join orders), or None without
+    the core or for a program beyond it (a literal of more than 16 arguments).
+
+    ``statics``: the theory's literal table (text -> id); ``kinds[ti]``/``origin[ti]``: the
+    kind and the theory template template ``ti``'s instances report (``origin`` -1: none, a
+    magic rule; without, each template reports itself); ``loaders``: the magic predicates'
+    (``DemandGrounder.loaders``).
+    """
+    core = module()
+    if core is None:
+        return None
+    pids = g.pids
+    templates = []
+    for ti, t in enumerate(g.templates):
+        var_slot: dict[str, int] = {}
+        for lit in t.body:
+            for a in lit.args:
+                if a.startswith("?") and a not in var_slot:
+                    var_slot[a] = len(var_slot)
+
+        def terms(lit: Literal, var_slot: dict[str, int] = var_slot) -> list:
+            return [var_slot[a] if a.startswith("?") else a for a in lit.args]
+
+        rec = g.build_as[ti] if g.build_as and g.build_as[ti] is not None else t
+        orders = [Grounder.join_order(t.body, i) for i in range(len(t.body))]
+        templates.append(
+            (
+                (pids[t.head.signature], terms(t.head)),
+                [(pids[b.signature], terms(b)) for b in t.body],
+                len(var_slot),
+                (_signed(rec.head), terms(rec.head)),
+                [(_signed(b), terms(b)) for b in rec.body],
+                orders,
+            )
+        )
+    names = [""] * len(g.specs)
+    for (name, _), p in pids.items():
+        names[p] = name
+    flat = [(m, f, list(pos)) for m, lo in (loaders or {}).items() for f, pos in lo]
+    try:
+        return core.Grounder(
+            len(g.specs),
+            templates,
+            g.static_atoms,
+            flat,
+            origin if origin is not None else list(range(len(templates))),
+            kinds,
+            names,
+            statics,
+        )
+    except ValueError:
+        return None
+
+
+def _signed(lit: Literal) -> str:
+    return ("-" if lit.neg else "") + lit.pred
 
 
 def available() -> bool:

@@ -215,6 +215,11 @@ class Theory:
             Grounder(templates, self._static_rules, both_signs=True) if templates else None
         )
         self._demand_grounders: dict[tuple[str, ...], DemandGrounder] = {}
+        #: on the native engine, ground with the compiled grounder (``kbs_native.Grounder``)
+        #: where it is built; False keeps the Python one (the reference) beside the native engine
+        self.native_grounding = True
+        #: the compiled grounder of the whole theory: None until first asked, False if refused
+        self._compiled: object | None = None
         self._store: FactStore | None = None
         self._demand_lock = threading.Lock()
         self._fact_cache: dict[str, tuple[str, tuple]] = {}
@@ -302,6 +307,24 @@ class Theory:
             self._demand_grounders[goals] = dg
         return dg
 
+    def compiled_grounder(self, dg: DemandGrounder | None = None) -> object | None:
+        """The compiled grounder of the whole theory (``dg`` None) or of a goal-directed
+        program, made when first asked; None where the core is not built or refuses it."""
+        if dg is None:
+            if self._compiled is None:
+                assert self.grounder is not None
+                tkinds = [t.kind for t in self.templates]
+                got = native.compiled_grounder(self.grounder, self.table.ids, tkinds)
+                self._compiled = False if got is None else got
+            return self._compiled or None
+        if dg.compiled is None:
+            kinds = [self.templates[o].kind if o >= 0 else 0 for o in dg.origin]
+            got = native.compiled_grounder(
+                dg.grounder, self.table.ids, kinds, dg.origin, dg.loaders
+            )
+            dg.compiled = False if got is None else got
+        return dg.compiled or None
+
     def prepare_like(self, old: Theory) -> None:
         """Make goal-directed reasoning ready for the facts ``old`` saw last (before a swap).
 
@@ -318,7 +341,9 @@ class Theory:
             store.update(given, native=native.available())
             self._store = store
             for goals in list(old._demand_grounders):
-                self._demand(goals, store.counts())
+                dg = self._demand(goals, store.counts())
+                if native.available() and self.native_grounding:
+                    self.compiled_grounder(dg)
 
     def _new_store(self) -> FactStore:
         """An empty fact store, with the compiled tables where the core is built."""
@@ -327,14 +352,16 @@ class Theory:
         return FactStore(self._fact, pids, native.fact_store(pids, self._fact))
 
     def _demanded(
-        self, facts: list[str | Literal], goals: tuple[str, ...], compiled: bool
-    ) -> tuple[list[tuple[str, tuple]], list[tuple[int, str, tuple[str, ...]]], Callable]:
-        """Goal-directed grounding: (the kept facts, the instances, their places among ``facts``).
+        self, facts: list[str | Literal], goals: tuple[str, ...], compiled: bool, fact_kind: int
+    ) -> tuple[list[tuple[str, tuple]], list[tuple[int, str, tuple[str, ...]]], Callable, tuple]:
+        """Goal-directed grounding: (the kept facts, the instances, their places among ``facts``,
+        None), or on the compiled grounder ([], [], the places, its ground rules).
 
         The facts go into the theory's :class:`FactStore`, which applies only what changed since
         the last cycle; the few the goals demand come back out, in the order of their texts. Their
         places (what an explanation cites) are found only if asked for. ``compiled``: the changes
-        are found by the compiled intake (the native engine's), else in Python.
+        are found by the compiled intake (the native engine's), else in Python; and where the
+        compiled store holds the facts, the compiled grounder loads them from it.
         """
         with self._demand_lock:  # the store is the last cycle's: one goal-directed call at a time
             store = self._store
@@ -342,6 +369,26 @@ class Theory:
                 store = self._store = self._new_store()
             store.update(facts, native=compiled)
             dg = self._demand(goals, store.counts())
+            cg = None
+            if compiled and self.native_grounding and store.compiled_tables() is not None:
+                cg = self.compiled_grounder(dg)
+            if cg is not None:
+                grounded = cg.reason(
+                    None,
+                    store.compiled_tables(),
+                    store.loose_goals(goals),
+                    len(self.table.texts),
+                    fact_kind,
+                    self.n_ground,
+                )
+                distinct = store.distinct()
+                texts = grounded[0]
+                return (
+                    [],
+                    [],
+                    lambda: _places(facts, [(t, None) for t in texts], distinct, self._fact),
+                    grounded,
+                )
             instances, taken = dg.ground(store)
             distinct = store.distinct()
             loose = store.loose_goals(goals)
@@ -351,7 +398,7 @@ class Theory:
             text = names[pid] + "(" + ",".join(args) + ")" if args else names[pid]
             kept.append((text, (pid, args)))
         kept.sort()
-        return kept, instances, lambda: _places(facts, kept, distinct, self._fact)
+        return kept, instances, lambda: _places(facts, kept, distinct, self._fact), None
 
     def _reason(
         self,
@@ -364,13 +411,26 @@ class Theory:
         facts = facts if isinstance(facts, list) else list(facts)
         instances: list[tuple[int, str, tuple[str, ...]]] = []
         fact_places: Callable[[], list[int]] | None = None
+        fact_kind = STRICT if options.fact_kind == "strict" else DEFEASIBLE
+        compiled = native.chosen(options) == "native"
+        # the compiled grounder's (kept, heads, kinds, bodies, origins, new texts), if it ran
+        grounded: tuple | None = None
         if goals and self.grounder is not None and len(facts) >= demand_min_facts:
-            compiled = native.chosen(options) == "native"
-            entries, instances, fact_places = self._demanded(facts, goals, compiled)
+            entries, instances, fact_places, grounded = self._demanded(
+                facts, goals, compiled, fact_kind
+            )
         else:
             entries = list(dict(self._fact(f) for f in facts).items())  # distinct texts, in order
             if self.grounder is not None:
-                instances = self.grounder.ground([atom for _, atom in entries])
+                cg = self.compiled_grounder() if compiled and self.native_grounding else None
+                if cg is not None:
+                    grounded = cg.reason(
+                        entries, None, [], len(self.table.texts), fact_kind, self.n_ground
+                    )
+                else:
+                    instances = self.grounder.ground([atom for _, atom in entries])
+        if grounded is not None:
+            return self._result_of(grounded, len(entries), options, fact_places, t0)
         # literals new in this cycle get ids after the theory's own, in a table of the cycle's
         # own: the theory is never changed by reasoning, and each cycle's arrays are sized by
         # what the cycle uses, not by every literal ever seen
@@ -391,7 +451,6 @@ class Theory:
         kinds = list(self.g_kinds)
         bodies = list(self.g_bodies)
         n_static = len(heads)
-        fact_kind = STRICT if options.fact_kind == "strict" else DEFEASIBLE
         for text, _ in entries:
             heads.append(intern(text))
             kinds.append(fact_kind)
@@ -422,6 +481,43 @@ class Theory:
             {"parse_ms": self.parse_ms, "ground_ms": (t1 - t0) * 1e3, "infer_ms": (t2 - t1) * 1e3},
             extra.ids,
             extra.texts,
+            fact_places=fact_places,
+        )
+
+    def _result_of(
+        self,
+        grounded: tuple,
+        n_entries: int,
+        options: Options,
+        fact_places: Callable[[], list[int]] | None,
+        t0: float,
+    ) -> Result:
+        """``_reason``'s result from the compiled grounder's ground rules (facts, then instances,
+        literal ids already numbered as the Python path numbers them)."""
+        kept, hx, kx, bx, inst_origin, extra_texts = grounded
+        n_static = len(self.g_heads)
+        n_fact_end = n_static + (len(kept) if kept is not None else n_entries)
+        heads = self.g_heads + hx
+        kinds = self.g_kinds + kx
+        bodies = self.g_bodies + bx
+        first = len(self.table.texts)
+        extra_ids = dict(zip(extra_texts, range(first, first + len(extra_texts)), strict=True))
+        t1 = time.perf_counter()
+        sup = self.g_sup
+        if self.t_sup and inst_origin:
+            sup = list(sup) + self._template_sup(heads, n_static, n_fact_end, inst_origin)
+        concl = native.infer(first + len(extra_texts), heads, kinds, bodies, sup, options)
+        t2 = time.perf_counter()
+        return Result(
+            self,
+            concl,
+            options,
+            n_static,
+            n_fact_end,
+            inst_origin,
+            {"parse_ms": self.parse_ms, "ground_ms": (t1 - t0) * 1e3, "infer_ms": (t2 - t1) * 1e3},
+            extra_ids,
+            extra_texts,
             fact_places=fact_places,
         )
 

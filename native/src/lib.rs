@@ -20,8 +20,10 @@ use pyo3::types::{PyBytes, PyDict, PyList, PyString, PyTuple};
 
 pub mod bulk;
 pub mod engine;
+pub mod ground;
 pub mod intake;
 pub mod intern;
+mod pyground;
 pub mod scan;
 pub mod store;
 
@@ -621,6 +623,7 @@ fn kbs_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyBulk>()?;
     m.add_class::<PyIntake>()?;
     m.add_class::<PyStore>()?;
+    m.add_class::<pyground::PyGrounder>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

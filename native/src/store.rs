@@ -96,6 +96,9 @@ pub struct Index {
 
 #[derive(Default)]
 pub struct Store {
+    /// a number no other store of the process has (a grounder's translation of its constants
+    /// is valid for one store)
+    pub uid: u64,
     intake: Intake,
     /// signed predicate name -> (arity, number), as the grounder numbers them
     pids: TextMap<Box<[u8]>, Vec<(usize, u32)>>,
@@ -121,7 +124,11 @@ pub struct Store {
 
 impl Store {
     pub fn new() -> Store {
-        Store::default()
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        Store {
+            uid: NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            ..Store::default()
+        }
     }
 
     /// Number a predicate (signed name, arity) as the grounder does.
@@ -384,6 +391,7 @@ impl Store {
         let const_text = std::mem::take(&mut self.const_text);
         let pids = std::mem::take(&mut self.pids);
         *self = Store {
+            uid: self.uid,
             consts,
             const_text,
             pids,

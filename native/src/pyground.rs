@@ -1,0 +1,532 @@
+//! The Python face of the compiled grounder (`ground.rs`): `kbs_native.Grounder`, built by
+//! `reasoner/native.py` from a Python `Grounder`'s templates and join orders, grounding either
+//! the facts given (the whole theory) or, goal-directed, the facts its loaders pull from a
+//! `kbs_native.FactStore`, and handing back the ground rules in the form the engine takes:
+//! literal ids (the theory's table, then the cycle's new literals numbered as
+//! `LiteralTable.add` numbers them), so no Python string is made per instance.
+
+use std::collections::HashMap;
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyString, PyTuple};
+
+use crate::ground::{self, Consts, Facts, Shown, TLit, Template, Term, NONE};
+use crate::store::Store;
+use crate::{utf8, PyStore};
+
+#[pyclass(module = "kbs_native", name = "Grounder")]
+pub struct PyGrounder {
+    core: ground::Grounder,
+    consts: Consts,
+    /// per template: the theory rule its instances report (n_ground + template), or -1
+    origin: Vec<i64>,
+    /// per template: the kind of the rule it reports
+    kinds: Vec<u8>,
+    /// per predicate number: its signed name (a fact's text from its atom)
+    names: Vec<Box<[u8]>>,
+    /// the theory's literal table: text -> id
+    statics: HashMap<Box<[u8]>, u32>,
+    // -- the cycle's literal table (LiteralTable(first_id)) --
+    extra: HashMap<Box<[u8]>, u32>,
+    extra_texts: Vec<Box<[u8]>>,
+    first_id: u32,
+    // -- the constants of the store last read: its numbers -> ours, ours -> its --
+    store_uid: u64,
+    s2g: Vec<u32>,
+    g2s: Vec<u32>,
+}
+
+fn bad<E: std::fmt::Display>(e: E) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn terms(consts: &mut Consts, x: &Bound<'_, PyAny>) -> PyResult<Vec<Term>> {
+    let mut out = Vec::new();
+    for a in x.try_iter()? {
+        let a = a?;
+        if let Ok(s) = a.downcast::<PyString>() {
+            out.push(Term::Const(consts.intern(s.to_str()?.as_bytes())));
+        } else {
+            out.push(Term::Var(a.extract()?));
+        }
+    }
+    Ok(out)
+}
+
+fn tlit(consts: &mut Consts, x: &Bound<'_, PyAny>) -> PyResult<TLit> {
+    let (pid, args): (u32, Bound<'_, PyAny>) = x.extract()?;
+    Ok(TLit {
+        pid,
+        args: terms(consts, &args)?,
+    })
+}
+
+fn shown(consts: &mut Consts, x: &Bound<'_, PyAny>) -> PyResult<Shown> {
+    let (name, args): (String, Bound<'_, PyAny>) = x.extract()?;
+    Ok(Shown {
+        name: name.into_bytes(),
+        args: terms(consts, &args)?,
+    })
+}
+
+fn atom(consts: &mut Consts, x: &Bound<'_, PyAny>) -> PyResult<(u32, Box<[u32]>)> {
+    let (pid, args): (u32, Bound<'_, PyTuple>) = x.extract()?;
+    let mut a = Vec::with_capacity(args.len());
+    for s in args.iter() {
+        a.push(consts.intern(s.downcast::<PyString>()?.to_str()?.as_bytes()));
+    }
+    Ok((pid, a.into_boxed_slice()))
+}
+
+/// The text of a literal: `name(a,b)` or `name`.
+fn text_of(out: &mut Vec<u8>, name: &[u8], args: impl Iterator<Item = u32>, consts: &Consts) {
+    out.clear();
+    out.extend_from_slice(name);
+    let mut first = true;
+    for c in args {
+        out.push(if first { b'(' } else { b',' });
+        first = false;
+        out.extend_from_slice(&consts.text[c as usize]);
+    }
+    if !first {
+        out.push(b')');
+    }
+}
+
+fn shown_text(out: &mut Vec<u8>, s: &Shown, b: &[u32], consts: &Consts) {
+    let args = s.args.iter().map(|t| match *t {
+        Term::Const(c) => c,
+        Term::Var(v) => b[v as usize],
+    });
+    text_of(out, &s.name, args, consts);
+}
+
+/// The store as the grounder's loaders read it: constants translated both ways.
+struct StoreFacts<'a> {
+    store: &'a mut Store,
+    consts: &'a mut Consts,
+    s2g: &'a mut Vec<u32>,
+    g2s: &'a mut Vec<u32>,
+}
+
+impl Facts for StoreFacts<'_> {
+    fn lookup(&mut self, pid: u32, pos: &[usize], key: &[u32], out: &mut Vec<(u32, Box<[u32]>)>) {
+        let mut k = Vec::with_capacity(key.len());
+        let mut known = true;
+        for &c in key {
+            let ci = c as usize;
+            if self.g2s.len() <= ci {
+                self.g2s.resize(ci + 1, NONE);
+            }
+            let mut s = self.g2s[ci];
+            if s == NONE {
+                if let Some(x) = self.store.constant(&self.consts.text[ci]) {
+                    s = x;
+                    self.g2s[ci] = x;
+                }
+            }
+            if s == NONE {
+                known = false;
+            }
+            k.push(s);
+        }
+        let slots = self
+            .store
+            .lookup(pid, pos, if known { Some(&k[..]) } else { None });
+        for s in slots {
+            let args = &self.store.slots[s as usize].args;
+            let mut a = Vec::with_capacity(args.len());
+            for &c in args.iter() {
+                let ci = c as usize;
+                if self.s2g.len() <= ci {
+                    self.s2g.resize(ci + 1, NONE);
+                }
+                let mut g = self.s2g[ci];
+                if g == NONE {
+                    g = self.consts.intern(&self.store.const_text[ci]);
+                    self.s2g[ci] = g;
+                    if self.g2s.len() <= g as usize {
+                        self.g2s.resize(g as usize + 1, NONE);
+                    }
+                    self.g2s[g as usize] = c;
+                }
+                a.push(g);
+            }
+            out.push((s, a.into_boxed_slice()));
+        }
+    }
+}
+
+impl PyGrounder {
+    /// Ground one cycle: the atoms of `entries` (the whole theory) or the store's facts on demand.
+    fn run(
+        &mut self,
+        entries: Option<&Bound<'_, PyList>>,
+        store: Option<&Bound<'_, PyStore>>,
+    ) -> PyResult<Vec<(u32, Box<[u32]>)>> {
+        let mut atoms = Vec::new();
+        if let Some(entries) = entries {
+            for e in entries.iter() {
+                let at = e.downcast::<PyTuple>()?;
+                let a = at.get_item(1)?;
+                let pid = a.downcast::<PyTuple>()?.get_item(0)?;
+                if pid.is_none() {
+                    continue;
+                }
+                atoms.push(atom(&mut self.consts, &a)?);
+            }
+        }
+        match store {
+            None => self.core.ground(&atoms, None),
+            Some(st) => {
+                let mut st = st.borrow_mut();
+                let inner = &mut st.inner;
+                if inner.uid != self.store_uid {
+                    self.store_uid = inner.uid;
+                    self.s2g.clear();
+                    self.g2s.clear();
+                }
+                let mut f = StoreFacts {
+                    store: inner,
+                    consts: &mut self.consts,
+                    s2g: &mut self.s2g,
+                    g2s: &mut self.g2s,
+                };
+                self.core.ground(&[], Some(&mut f));
+            }
+        }
+        Ok(atoms)
+    }
+
+    fn intern(&mut self, text: &[u8]) -> u32 {
+        if let Some(&i) = self.statics.get(text) {
+            return i;
+        }
+        if let Some(&i) = self.extra.get(text) {
+            return i;
+        }
+        let base = self.first_id + self.extra_texts.len() as u32;
+        let (pos, neg): (Box<[u8]>, Box<[u8]>) = if let Some(rest) = text.strip_prefix(b"-") {
+            (Box::from(rest), Box::from(text))
+        } else {
+            let mut n = Vec::with_capacity(text.len() + 1);
+            n.push(b'-');
+            n.extend_from_slice(text);
+            (Box::from(text), n.into_boxed_slice())
+        };
+        self.extra.insert(pos.clone(), base);
+        self.extra.insert(neg.clone(), base + 1);
+        self.extra_texts.push(pos);
+        self.extra_texts.push(neg);
+        if text.first() == Some(&b'-') {
+            base + 1
+        } else {
+            base
+        }
+    }
+
+    fn taken_text(&self, out: &mut Vec<u8>, pid: u32, args: &[u32]) {
+        text_of(
+            out,
+            &self.names[pid as usize],
+            args.iter().copied(),
+            &self.consts,
+        );
+    }
+}
+
+#[pymethods]
+impl PyGrounder {
+    /// `n_pids` predicate numbers; `templates`: per template `(head, body, nv, shown_head,
+    /// shown_body, orders)`, a literal `(pid, terms)` (a term an int variable slot or a str
+    /// constant), a shown literal `(signed name, terms)`, `orders` the join order per body
+    /// position; `ground_rules`: `(head atom, [distinct body atoms])`, an atom `(pid, args)`;
+    /// `loaders`: `(magic pid, fact pid, positions)`; `origin`/`kinds` per template: the rule
+    /// number its instances report (-1: none) and its kind; `names`: per pid its signed name;
+    /// `statics`: the theory's literal table. ValueError when a template is beyond the plans
+    /// compiled here (then the Python grounder runs).
+    #[new]
+    #[pyo3(signature = (n_pids, templates, ground_rules, loaders, origin, kinds, names, statics))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        n_pids: usize,
+        templates: &Bound<'_, PyList>,
+        ground_rules: &Bound<'_, PyList>,
+        loaders: Vec<(u32, u32, Vec<usize>)>,
+        origin: Vec<i64>,
+        kinds: Vec<u8>,
+        names: Vec<String>,
+        statics: &Bound<'_, PyDict>,
+    ) -> PyResult<Self> {
+        let mut consts = Consts::default();
+        let mut core = ground::Grounder::new(vec![usize::MAX; n_pids]);
+        if origin.len() != templates.len() || kinds.len() != templates.len() {
+            return Err(bad("one origin and one kind per template"));
+        }
+        for t in templates.iter() {
+            let t = t.downcast::<PyTuple>()?;
+            let head = tlit(&mut consts, &t.get_item(0)?)?;
+            let mut body = Vec::new();
+            for b in t.get_item(1)?.try_iter()? {
+                body.push(tlit(&mut consts, &b?)?);
+            }
+            let nv: usize = t.get_item(2)?.extract()?;
+            let shown_head = shown(&mut consts, &t.get_item(3)?)?;
+            let mut shown_body = Vec::new();
+            for b in t.get_item(4)?.try_iter()? {
+                shown_body.push(shown(&mut consts, &b?)?);
+            }
+            let orders: Vec<Vec<usize>> = t.get_item(5)?.extract()?;
+            for s in std::iter::once(&shown_head).chain(shown_body.iter()) {
+                if s.args
+                    .iter()
+                    .any(|a| matches!(a, Term::Var(v) if *v as usize >= nv))
+                {
+                    return Err(bad("a shown literal's variable is not the template's"));
+                }
+            }
+            core.add_template(Template {
+                head,
+                body,
+                nv,
+                shown_head,
+                shown_body,
+                orders,
+            })
+            .map_err(bad)?;
+        }
+        core.check().map_err(bad)?;
+        for g in ground_rules.iter() {
+            let (h, body): (Bound<'_, PyAny>, Bound<'_, PyList>) = g.extract()?;
+            let head = atom(&mut consts, &h)?;
+            let mut atoms = Vec::new();
+            for b in body.iter() {
+                atoms.push(atom(&mut consts, &b)?);
+            }
+            core.add_ground_rule(head, atoms).map_err(bad)?;
+        }
+        for (m, f, pos) in loaders {
+            core.add_loader(m, f, pos).map_err(bad)?;
+        }
+        if names.len() != n_pids {
+            return Err(bad("one name per predicate number"));
+        }
+        let mut st = HashMap::with_capacity(statics.len());
+        for (k, v) in statics.iter() {
+            let k = k.downcast_into::<PyString>()?;
+            st.insert(Box::from(k.to_str()?.as_bytes()), v.extract()?);
+        }
+        Ok(PyGrounder {
+            core,
+            consts,
+            origin,
+            kinds,
+            names: names
+                .into_iter()
+                .map(|n| n.into_bytes().into_boxed_slice())
+                .collect(),
+            statics: st,
+            extra: HashMap::new(),
+            extra_texts: Vec::new(),
+            first_id: 0,
+            store_uid: 0,
+            s2g: Vec::new(),
+            g2s: Vec::new(),
+        })
+    }
+
+    /// `Grounder.ground_model`'s answer, as the Python one gives it (for tests): the instances
+    /// `(template, head text, body texts)` in order, `{pid: [args]}` of every predicate met (in
+    /// order) and the facts taken `[(pid, args)]` in order. `atoms`: the facts' atoms (a None
+    /// predicate skipped), or `store` to load from.
+    #[pyo3(signature = (atoms=None, store=None))]
+    fn ground_model<'py>(
+        &mut self,
+        py: Python<'py>,
+        atoms: Option<&Bound<'py, PyList>>,
+        store: Option<&Bound<'py, PyStore>>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let entries = match atoms {
+            Some(a) => {
+                let l = PyList::empty(py);
+                for x in a.iter() {
+                    l.append((py.None(), x))?;
+                }
+                Some(l)
+            }
+            None => None,
+        };
+        self.run(entries.as_ref(), store)?;
+        let s = |b: &[u8]| PyString::new(py, utf8(b));
+        let out = PyList::empty(py);
+        let mut buf = Vec::new();
+        for (ti, b) in &self.core.out {
+            let t = &self.core.templates[*ti as usize];
+            shown_text(&mut buf, &t.shown_head, b, &self.consts);
+            let head = s(&buf);
+            let mut body = Vec::new();
+            for sb in &t.shown_body {
+                shown_text(&mut buf, sb, b, &self.consts);
+                body.push(s(&buf));
+            }
+            out.append((*ti, head, PyTuple::new(py, body)?))?;
+        }
+        let args =
+            |a: &[u32]| PyTuple::new(py, a.iter().map(|&c| s(&self.consts.text[c as usize])));
+        let model = PyDict::new(py);
+        for (p, rows) in self.core.model() {
+            let l = PyList::empty(py);
+            for r in rows {
+                l.append(args(r)?)?;
+            }
+            model.set_item(p, l)?;
+        }
+        let taken = PyList::empty(py);
+        for (p, a) in &self.core.taken {
+            taken.append((*p, args(a)?))?;
+        }
+        PyTuple::new(py, [out.into_any(), model.into_any(), taken.into_any()])
+    }
+
+    /// One cycle's ground rules as the engine takes them: `(kept, heads, kinds, bodies,
+    /// origins, extra_texts)`, the facts first (one rule of `fact_kind` each), then the
+    /// instances; literal ids from the theory's table, then new ones from `first_id` (their
+    /// texts, both signs, in `extra_texts`). `entries`: the facts `(text, (pid or None,
+    /// args))` of the whole theory (`kept` is None); or `store`, to load them from on demand
+    /// (goal-directed: `kept` the sorted texts of the facts taken and of `loose`, the
+    /// instances merged across adornments and sorted by rule and body).
+    #[pyo3(signature = (entries, store, loose, first_id, fact_kind, n_ground))]
+    #[allow(clippy::too_many_arguments)]
+    fn reason<'py>(
+        &mut self,
+        py: Python<'py>,
+        entries: Option<&Bound<'py, PyList>>,
+        store: Option<&Bound<'py, PyStore>>,
+        loose: Vec<String>,
+        first_id: u32,
+        fact_kind: u8,
+        n_ground: i64,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        self.run(entries, store)?;
+        self.extra.clear();
+        self.extra_texts.clear();
+        self.first_id = first_id;
+        let mut heads: Vec<u32> = Vec::new();
+        let mut kinds: Vec<u8> = Vec::new();
+        let mut bodies: Vec<Vec<u32>> = Vec::new();
+        let mut origins: Vec<i64> = Vec::new();
+        let mut buf = Vec::new();
+        let mut kept_py = None;
+        match entries {
+            Some(entries) => {
+                for e in entries.iter() {
+                    let t = e.downcast::<PyTuple>()?.get_item(0)?;
+                    let t = t.downcast::<PyString>()?;
+                    let id = self.intern(t.to_str()?.as_bytes());
+                    heads.push(id);
+                    kinds.push(fact_kind);
+                    bodies.push(Vec::new());
+                }
+                let out = std::mem::take(&mut self.core.out);
+                for (ti, b) in &out {
+                    let o = self.origin[*ti as usize];
+                    if o < 0 {
+                        continue;
+                    }
+                    let t = &self.core.templates[*ti as usize];
+                    shown_text(&mut buf, &t.shown_head, b, &self.consts);
+                    let sb = t.shown_body.clone();
+                    let h = self.intern(&buf);
+                    let mut body = Vec::with_capacity(sb.len());
+                    for s in &sb {
+                        shown_text(&mut buf, s, b, &self.consts);
+                        body.push(self.intern(&buf));
+                    }
+                    heads.push(h);
+                    kinds.push(self.kinds[*ti as usize]);
+                    bodies.push(body);
+                    origins.push(n_ground + o);
+                }
+                self.core.out = out;
+            }
+            None => {
+                let mut kept: Vec<Box<[u8]>> = loose
+                    .into_iter()
+                    .map(|t| t.into_bytes().into_boxed_slice())
+                    .collect();
+                for (p, a) in &self.core.taken {
+                    self.taken_text(&mut buf, *p, a);
+                    kept.push(Box::from(&buf[..]));
+                }
+                kept.sort_unstable();
+                let l = PyList::empty(py);
+                for t in &kept {
+                    l.append(PyString::new(py, utf8(t)))?;
+                    let id = self.intern(t);
+                    heads.push(id);
+                    kinds.push(fact_kind);
+                    bodies.push(Vec::new());
+                }
+                kept_py = Some(l);
+                // (origin, body texts, head text, kind) of every reported instance
+                let mut found: Vec<(i64, Vec<Box<[u8]>>, Box<[u8]>, u8)> = Vec::new();
+                for (ti, b) in &self.core.out {
+                    let o = self.origin[*ti as usize];
+                    if o < 0 {
+                        continue;
+                    }
+                    let t = &self.core.templates[*ti as usize];
+                    shown_text(&mut buf, &t.shown_head, b, &self.consts);
+                    let h: Box<[u8]> = Box::from(&buf[..]);
+                    let mut body = Vec::with_capacity(t.shown_body.len());
+                    for s in &t.shown_body {
+                        shown_text(&mut buf, s, b, &self.consts);
+                        body.push(Box::from(&buf[..]));
+                    }
+                    found.push((o, body, h, self.kinds[*ti as usize]));
+                }
+                // stable: of the same instance under two adornments the first found stays
+                found.sort_by(|x, y| (x.0, &x.1).cmp(&(y.0, &y.1)));
+                found.dedup_by(|y, x| x.0 == y.0 && x.1 == y.1);
+                for (o, body, h, k) in found {
+                    let hid = self.intern(&h);
+                    let bid = body.iter().map(|t| self.intern(t)).collect();
+                    heads.push(hid);
+                    kinds.push(k);
+                    bodies.push(bid);
+                    origins.push(n_ground + o);
+                }
+            }
+        }
+        let bl = PyList::empty(py);
+        for b in &bodies {
+            bl.append(PyTuple::new(py, b)?)?;
+        }
+        let texts = PyList::new(
+            py,
+            self.extra_texts.iter().map(|t| PyString::new(py, utf8(t))),
+        )?;
+        let kept_any = match kept_py {
+            Some(l) => l.into_any(),
+            None => py.None().into_bound(py),
+        };
+        PyTuple::new(
+            py,
+            [
+                kept_any,
+                PyList::new(py, heads)?.into_any(),
+                PyList::new(py, kinds)?.into_any(),
+                bl.into_any(),
+                PyList::new(py, origins)?.into_any(),
+                texts.into_any(),
+            ],
+        )
+    }
+
+    /// Tuples the plans touched since made (for tests that count the work instead of timing).
+    #[getter]
+    fn work(&self) -> u64 {
+        self.core.work
+    }
+}
