@@ -167,6 +167,13 @@ pub struct Grounder {
     plans: Vec<Plan>,
     /// per predicate: the plans its delta triggers, in the Python order
     triggers: Vec<Vec<u32>>,
+    /// per plan: the range of `need` holding the predicates of its other steps (a plan with
+    /// one of them empty finds nothing, and is not run: a check of a dense array instead of
+    /// the plan's own memory, cold between cycles)
+    need_at: Vec<(u32, u32)>,
+    need: Vec<u32>,
+    /// per predicate: its atoms this cycle
+    count: Vec<u32>,
     /// per predicate: the argument positions of each index kept
     specs: Vec<Vec<Box<[usize]>>>,
     arity: Vec<usize>,
@@ -192,6 +199,8 @@ pub struct Grounder {
     pub out: Vec<(u32, Box<[u32]>)>,
     /// tuples of plans' rows, touched per tuple (for tests: the cost is linear)
     pub work: u64,
+    /// plans run (a plan per delta predicate and round)
+    pub runs: u64,
 }
 
 /// Constants: text -> number (in the order first met, never forgotten) and back.
@@ -227,6 +236,9 @@ impl Grounder {
             templates: Vec::new(),
             plans: Vec::new(),
             triggers: vec![Vec::new(); n],
+            need_at: Vec::new(),
+            need: Vec::new(),
+            count: vec![0; n],
             specs: vec![Vec::new(); n],
             arity,
             static_heads: Vec::new(),
@@ -245,6 +257,7 @@ impl Grounder {
             taken: Vec::new(),
             out: Vec::new(),
             work: 0,
+            runs: 0,
         }
     }
 
@@ -283,6 +296,13 @@ impl Grounder {
             let plan = self.plan(ti, &t, order)?;
             let pid = t.body[i].pid as usize;
             let p = self.plans.len() as u32;
+            let start = self.need.len() as u32;
+            for st in &plan.steps[1..] {
+                if !self.need[start as usize..].contains(&st.pid) {
+                    self.need.push(st.pid);
+                }
+            }
+            self.need_at.push((start, self.need.len() as u32));
             self.plans.push(plan);
             self.triggers[pid].push(p);
         }
@@ -403,6 +423,7 @@ impl Grounder {
         for &p in &self.touched {
             self.rels[p as usize].clear();
             self.is_touched[p as usize] = false;
+            self.count[p as usize] = 0;
         }
         self.touched.clear();
         if self.seen.len() < self.templates.len() {
@@ -438,6 +459,7 @@ impl Grounder {
         rel.set.insert(Box::from(args));
         let r = rel.n;
         rel.n += 1;
+        self.count[k] += 1;
         rel.data.extend_from_slice(args);
         let mut key = [0u32; MAX_ARITY];
         for (i, pos) in self.specs[k].iter().enumerate() {
@@ -568,6 +590,13 @@ impl Grounder {
                 let n_trig = self.triggers[pid as usize].len();
                 for k in 0..n_trig {
                     let p = self.triggers[pid as usize][k] as usize;
+                    let (a, z) = self.need_at[p];
+                    if self.need[a as usize..z as usize]
+                        .iter()
+                        .any(|&q| self.count[q as usize] == 0)
+                    {
+                        continue;
+                    }
                     found.clear();
                     let chunks = self.run(p, rows, &mut found);
                     if chunks == 0 {
@@ -633,6 +662,7 @@ impl Grounder {
             }
         }
         self.work += work;
+        self.runs += 1;
         n
     }
 

@@ -529,4 +529,10 @@ impl PyGrounder {
     fn work(&self) -> u64 {
         self.core.work
     }
+
+    /// Plans run since made (one per triggering delta predicate and round).
+    #[getter]
+    fn runs(&self) -> u64 {
+        self.core.runs
+    }
 }
