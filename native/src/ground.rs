@@ -60,8 +60,6 @@ impl Hasher for KeyHasher {
 }
 
 pub type H = BuildHasherDefault<KeyHasher>;
-pub type KeyMap<V> = HashMap<Box<[u32]>, V, H>;
-pub type KeySet = HashSet<Box<[u32]>, H>;
 
 /// An argument of a template literal: a variable (its slot) or a constant (its number).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -126,87 +124,10 @@ struct Plan {
     steps: Vec<Step>,
 }
 
-/// The atoms of one predicate this cycle: rows of constant numbers, a set, the indexes.
-#[derive(Default)]
-struct Rel {
-    arity: usize,
-    n: u32,
-    data: Vec<u32>,
-    set: KeySet,
-    /// per index of the predicate (positions in `Grounder::specs`): key -> rows in order
-    idx: Vec<KeyMap<Vec<u32>>>,
-}
-
-impl Rel {
-    #[inline]
-    fn row(&self, r: u32) -> &[u32] {
-        let a = self.arity;
-        &self.data[r as usize * a..(r as usize + 1) * a]
-    }
-
-    fn clear(&mut self) {
-        self.n = 0;
-        self.data.clear();
-        self.set.clear();
-        for ix in &mut self.idx {
-            ix.clear();
-        }
-    }
-}
-
-/// Where the magic predicates' loaders take facts from (the fact store).
-pub trait Facts {
-    /// The facts of `pid` whose constants (the grounder's numbers) at `pos` are `key`: pushed
-    /// on `out` as (a number identifying the fact, its arguments), in the store's order.
-    fn lookup(&mut self, pid: u32, pos: &[usize], key: &[u32], out: &mut Vec<(u32, Box<[u32]>)>);
-}
-
-/// The compiled grounder of one program.
-pub struct Grounder {
-    pub templates: Vec<Template>,
-    plans: Vec<Plan>,
-    /// per predicate: the plans its delta triggers, in the Python order
-    triggers: Vec<Vec<u32>>,
-    /// per plan: the range of `need` holding the predicates of its other steps (a plan with
-    /// one of them empty finds nothing, and is not run: a check of a dense array instead of
-    /// the plan's own memory, cold between cycles)
-    need_at: Vec<(u32, u32)>,
-    need: Vec<u32>,
-    /// per predicate: its atoms this cycle
-    count: Vec<u32>,
-    /// per predicate: the argument positions of each index kept
-    specs: Vec<Vec<Box<[usize]>>>,
-    arity: Vec<usize>,
-    static_heads: Vec<(u32, Box<[u32]>)>,
-    /// [pid, args...] of a ground rule's body atom -> the ground rules waiting for it
-    waiting: KeyMap<Vec<u32>>,
-    g_heads: Vec<(u32, Box<[u32]>)>,
-    g_count: Vec<u32>,
-    /// per predicate (a magic one): (fact predicate, positions) of the facts it loads
-    pub loaders: Vec<Vec<(u32, Box<[usize]>)>>,
-    // -- one cycle's state, kept for its capacity --
-    rels: Vec<Rel>,
-    touched: Vec<u32>,
-    is_touched: Vec<bool>,
-    seen: Vec<KeySet>,
-    seen_touched: Vec<u32>,
-    delta: Vec<(u32, Vec<u32>)>,
-    delta_at: Vec<u32>,
-    /// the facts taken by the loaders this cycle: their numbers, and (pid, args) in order
-    taken_ids: HashSet<u32, H>,
-    pub taken: Vec<(u32, Box<[u32]>)>,
-    /// every instance found this cycle: (template, binding), in order
-    pub out: Vec<(u32, Box<[u32]>)>,
-    /// tuples of plans' rows, touched per tuple (for tests: the cost is linear)
-    pub work: u64,
-    /// plans run (a plan per delta predicate and round)
-    pub runs: u64,
-}
-
 /// Constants: text -> number (in the order first met, never forgotten) and back.
 #[derive(Default)]
 pub struct Consts {
-    ids: HashMap<Box<[u8]>, u32>,
+    ids: HashMap<Box<[u8]>, u32, H>,
     pub text: Vec<Box<[u8]>>,
 }
 
@@ -228,61 +149,226 @@ impl Consts {
     }
 }
 
+/// A tuple of constant numbers as a table key: up to 5 inline (no allocation), else boxed.
+/// Hashes and compares as the slice, so tables of it are looked up by `&[u32]`.
+#[derive(Clone, Debug)]
+pub enum Key {
+    Small(u8, [u32; 5]),
+    Big(Box<[u32]>),
+}
+
+impl Key {
+    #[inline]
+    pub fn new(s: &[u32]) -> Key {
+        if s.len() <= 5 {
+            let mut a = [0u32; 5];
+            a[..s.len()].copy_from_slice(s);
+            Key::Small(s.len() as u8, a)
+        } else {
+            Key::Big(Box::from(s))
+        }
+    }
+
+    #[inline]
+    pub fn as_slice(&self) -> &[u32] {
+        match self {
+            Key::Small(n, a) => &a[..*n as usize],
+            Key::Big(b) => b,
+        }
+    }
+}
+
+impl std::borrow::Borrow<[u32]> for Key {
+    #[inline]
+    fn borrow(&self) -> &[u32] {
+        self.as_slice()
+    }
+}
+
+impl std::hash::Hash for Key {
+    #[inline]
+    fn hash<S: Hasher>(&self, h: &mut S) {
+        self.as_slice().hash(h)
+    }
+}
+
+impl PartialEq for Key {
+    #[inline]
+    fn eq(&self, o: &Key) -> bool {
+        self.as_slice() == o.as_slice()
+    }
+}
+
+impl Eq for Key {}
+
+pub type KeyMap<V> = HashMap<Key, V, H>;
+pub type KeySet = HashSet<Key, H>;
+
+/// One index of a relation: key -> (first row, last row), the rows of a key chained in order.
+#[derive(Default)]
+struct Index {
+    keys: KeyMap<(u32, u32)>,
+    /// per row: the next row of its key, NONE at the end
+    next: Vec<u32>,
+}
+
+/// The atoms of one predicate this cycle: rows of constant numbers, a set, the indexes.
+#[derive(Default)]
+struct Rel {
+    arity: usize,
+    n: u32,
+    data: Vec<u32>,
+    set: KeySet,
+    /// per index of the predicate (positions in `Program::specs`)
+    idx: Vec<Index>,
+    /// the first row not yet handed out as a delta
+    mark: u32,
+    in_delta: bool,
+    touched: bool,
+}
+
+impl Rel {
+    #[inline]
+    fn row(&self, r: u32) -> &[u32] {
+        let a = self.arity;
+        &self.data[r as usize * a..(r as usize + 1) * a]
+    }
+
+    fn clear(&mut self) {
+        self.n = 0;
+        self.mark = 0;
+        self.in_delta = false;
+        self.touched = false;
+        self.data.clear();
+        self.set.clear();
+        for ix in &mut self.idx {
+            ix.keys.clear();
+            ix.next.clear();
+        }
+    }
+}
+
+/// Where the magic predicates' loaders take facts from (the fact store).
+pub trait Facts {
+    /// The facts of `pid` whose constants (the grounder's numbers) at `pos` are `key`: pushed
+    /// on `out` as (a number identifying the fact, its arguments), in the store's order.
+    fn lookup(&mut self, pid: u32, pos: &[usize], key: &[u32], out: &mut Vec<(u32, Key)>);
+}
+
+/// What is fixed when the program is loaded: templates, plans, ground rules, loaders.
+#[derive(Default)]
+struct Program {
+    templates: Vec<Template>,
+    plans: Vec<Plan>,
+    /// per predicate: the plans its delta triggers, in the Python order
+    triggers: Vec<Vec<u32>>,
+    /// per plan: the range of `need` holding the predicates of its other steps (a plan with
+    /// one of them empty finds nothing, and is not run: a check of a dense array instead of
+    /// the plan's own memory, cold between cycles)
+    need_at: Vec<(u32, u32)>,
+    need: Vec<u32>,
+    /// per predicate: the argument positions of each index kept
+    specs: Vec<Vec<Box<[usize]>>>,
+    arity: Vec<usize>,
+    static_heads: Vec<(u32, Key)>,
+    /// [pid, args...] of a ground rule's body atom -> the ground rules waiting for it
+    waiting: KeyMap<Vec<u32>>,
+    g_heads: Vec<(u32, Key)>,
+    g_count: Vec<u32>,
+    /// per predicate (a magic one): (fact predicate, positions) of the facts it loads
+    loaders: Vec<Vec<(u32, Box<[usize]>)>>,
+}
+
+/// One cycle's relations and bookkeeping, kept from cycle to cycle for their capacity (only
+/// what a cycle touched is cleared for the next).
+#[derive(Default)]
+struct State {
+    rels: Vec<Rel>,
+    touched: Vec<u32>,
+    /// per predicate: its atoms this cycle (dense, for the plans' empty check)
+    count: Vec<u32>,
+    seen: Vec<KeySet>,
+    seen_touched: Vec<u32>,
+    /// the predicates with atoms not yet handed out as a delta, in the order of the first
+    delta: Vec<u32>,
+    /// the facts taken by the loaders this cycle: their numbers
+    taken_ids: HashSet<u32, H>,
+    /// (pid, args) of the facts taken, in order
+    taken: Vec<(u32, Key)>,
+    /// every instance found this cycle: (template, binding), in order
+    out: Vec<(u32, Key)>,
+    work: u64,
+    runs: u64,
+}
+
+/// The compiled grounder of one program.
+#[derive(Default)]
+pub struct Grounder {
+    prog: Program,
+    st: State,
+}
+
 impl Grounder {
-    /// A grounder over `n_pids` predicates (`arity[p]` each, `usize::MAX` when unknown).
+    /// A grounder over `arity.len()` predicates (`usize::MAX`: arity not known yet).
     pub fn new(arity: Vec<usize>) -> Grounder {
         let n = arity.len();
         Grounder {
-            templates: Vec::new(),
-            plans: Vec::new(),
-            triggers: vec![Vec::new(); n],
-            need_at: Vec::new(),
-            need: Vec::new(),
-            count: vec![0; n],
-            specs: vec![Vec::new(); n],
-            arity,
-            static_heads: Vec::new(),
-            waiting: KeyMap::default(),
-            g_heads: Vec::new(),
-            g_count: Vec::new(),
-            loaders: vec![Vec::new(); n],
-            rels: Vec::new(),
-            touched: Vec::new(),
-            is_touched: Vec::new(),
-            seen: Vec::new(),
-            seen_touched: Vec::new(),
-            delta: Vec::new(),
-            delta_at: Vec::new(),
-            taken_ids: HashSet::default(),
-            taken: Vec::new(),
-            out: Vec::new(),
-            work: 0,
-            runs: 0,
+            prog: Program {
+                triggers: vec![Vec::new(); n],
+                specs: vec![Vec::new(); n],
+                loaders: vec![Vec::new(); n],
+                arity,
+                ..Program::default()
+            },
+            st: State::default(),
         }
+    }
+
+    pub fn templates(&self) -> &[Template] {
+        &self.prog.templates
+    }
+
+    /// The instances of the last grounding: (template, binding), in order.
+    pub fn out(&self) -> &[(u32, Key)] {
+        &self.st.out
+    }
+
+    /// The facts the last grounding took: (pid, args), in order.
+    pub fn taken(&self) -> &[(u32, Key)] {
+        &self.st.taken
+    }
+
+    /// Tuples the plans touched, and plans run, since made.
+    pub fn counters(&self) -> (u64, u64) {
+        (self.st.work, self.st.runs)
     }
 
     fn set_arity(&mut self, pid: u32, a: usize) -> Result<(), String> {
         let k = pid as usize;
-        if k >= self.arity.len() {
+        let arity = &mut self.prog.arity;
+        if k >= arity.len() {
             return Err(format!("predicate number {pid} out of range"));
         }
         if a > MAX_ARITY {
             return Err(format!("a literal of {a} arguments (at most {MAX_ARITY})"));
         }
-        if self.arity[k] == usize::MAX {
-            self.arity[k] = a;
-        } else if self.arity[k] != a {
+        if arity[k] == usize::MAX {
+            arity[k] = a;
+        } else if arity[k] != a {
             return Err(format!("predicate {pid} with two arities"));
         }
         Ok(())
     }
 
-    /// Add a template and compile its plans (the orders given are `Grounder._order`'s).
+    /// Add a template and compile its plans (the orders given are `Grounder.join_order`'s).
     pub fn add_template(&mut self, t: Template) -> Result<(), String> {
-        let ti = self.templates.len() as u32;
+        let ti = self.prog.templates.len() as u32;
         self.set_arity(t.head.pid, t.head.args.len())?;
         for b in &t.body {
             self.set_arity(b.pid, b.args.len())?;
+        }
+        if t.nv > 64 {
+            return Err("a template with more than 64 variables".into());
         }
         if t.orders.len() != t.body.len() {
             return Err("one join order per body literal".into());
@@ -294,19 +380,20 @@ impl Grounder {
                 return Err(format!("join order {order:?} for delta position {i}"));
             }
             let plan = self.plan(ti, &t, order)?;
+            let prog = &mut self.prog;
             let pid = t.body[i].pid as usize;
-            let p = self.plans.len() as u32;
-            let start = self.need.len() as u32;
+            let p = prog.plans.len() as u32;
+            let start = prog.need.len() as u32;
             for st in &plan.steps[1..] {
-                if !self.need[start as usize..].contains(&st.pid) {
-                    self.need.push(st.pid);
+                if !prog.need[start as usize..].contains(&st.pid) {
+                    prog.need.push(st.pid);
                 }
             }
-            self.need_at.push((start, self.need.len() as u32));
-            self.plans.push(plan);
-            self.triggers[pid].push(p);
+            prog.need_at.push((start, prog.need.len() as u32));
+            prog.plans.push(plan);
+            prog.triggers[pid].push(p);
         }
-        self.templates.push(t);
+        self.prog.templates.push(t);
         Ok(())
     }
 
@@ -330,7 +417,7 @@ impl Grounder {
                 (Kind::Scan, Vec::new(), (0..lit.args.len()).collect())
             } else {
                 let pos: Box<[usize]> = keyed.clone().into_boxed_slice();
-                let sp = &mut self.specs[lit.pid as usize];
+                let sp = &mut self.prog.specs[lit.pid as usize];
                 let i = match sp.iter().position(|p| *p == pos) {
                     Some(i) => i,
                     None => {
@@ -354,9 +441,6 @@ impl Grounder {
                     }
                 }
             }
-            if let Kind::Member = kind {
-                // every variable was bound already
-            }
             steps.push(Step {
                 pid: lit.pid,
                 kind,
@@ -365,10 +449,8 @@ impl Grounder {
                 binds,
             });
         }
-        for v in 0..t.nv {
-            if !bound[v] {
-                return Err(format!("variable slot {v} of template {ti} never bound"));
-            }
+        if let Some(v) = bound.iter().position(|&b| !b) {
+            return Err(format!("variable slot {v} of template {ti} never bound"));
         }
         Ok(Plan {
             ti,
@@ -380,135 +462,154 @@ impl Grounder {
     /// A ground rule (read as a Horn clause): its head and its distinct body atoms.
     pub fn add_ground_rule(
         &mut self,
-        head: (u32, Box<[u32]>),
-        body: Vec<(u32, Box<[u32]>)>,
+        head: (u32, Key),
+        body: Vec<(u32, Key)>,
     ) -> Result<(), String> {
-        self.set_arity(head.0, head.1.len())?;
+        self.set_arity(head.0, head.1.as_slice().len())?;
         if body.is_empty() {
-            self.static_heads.push(head);
+            self.prog.static_heads.push(head);
             return Ok(());
         }
-        let g = self.g_heads.len() as u32;
-        self.g_heads.push(head);
-        self.g_count.push(body.len() as u32);
+        let g = self.prog.g_heads.len() as u32;
+        self.prog.g_heads.push(head);
+        self.prog.g_count.push(body.len() as u32);
         for (p, a) in body {
-            self.set_arity(p, a.len())?;
-            let mut k = Vec::with_capacity(a.len() + 1);
+            self.set_arity(p, a.as_slice().len())?;
+            let mut k = Vec::with_capacity(a.as_slice().len() + 1);
             k.push(p);
-            k.extend_from_slice(&a);
-            self.waiting
-                .entry(k.into_boxed_slice())
-                .or_default()
-                .push(g);
+            k.extend_from_slice(a.as_slice());
+            self.prog.waiting.entry(Key::new(&k)).or_default().push(g);
         }
         Ok(())
     }
 
     pub fn add_loader(&mut self, magic: u32, fact_pid: u32, pos: Vec<usize>) -> Result<(), String> {
-        if magic as usize >= self.loaders.len() || fact_pid as usize >= self.loaders.len() {
+        let n = self.prog.loaders.len();
+        if magic as usize >= n || fact_pid as usize >= n {
             return Err("loader predicate out of range".into());
         }
-        self.loaders[magic as usize].push((fact_pid, pos.into_boxed_slice()));
+        if pos.len() > MAX_ARITY {
+            return Err("a loader of too many positions".into());
+        }
+        self.prog.loaders[magic as usize].push((fact_pid, pos.into_boxed_slice()));
         Ok(())
     }
 
-    /// The state of a new cycle (only what the last one touched is cleared).
-    fn reset(&mut self) {
-        let n = self.arity.len();
+    /// One grounding: `atoms` taken up front (without `facts`), or none and every fact loaded
+    /// on demand from `facts`. The instances are left in `out()`, the facts loaded in `taken()`.
+    pub fn ground(&mut self, atoms: &[(u32, Key)], facts: Option<&mut dyn Facts>) {
+        self.st.ground(&self.prog, atoms, facts);
+    }
+
+    /// The atoms of every predicate met this cycle: (pid, rows in order).
+    pub fn model(&self) -> Vec<(u32, Vec<&[u32]>)> {
+        self.st
+            .touched
+            .iter()
+            .map(|&p| {
+                let rel = &self.st.rels[p as usize];
+                (p, (0..rel.n).map(|r| rel.row(r)).collect())
+            })
+            .collect()
+    }
+
+    pub fn n_pids(&self) -> usize {
+        self.prog.arity.len()
+    }
+}
+
+impl State {
+    /// A new cycle (only what the last one touched is cleared).
+    fn reset(&mut self, prog: &Program) {
+        let n = prog.arity.len();
         if self.rels.len() < n {
             self.rels.resize_with(n, Rel::default);
-            self.is_touched.resize(n, false);
-            self.delta_at.resize(n, NONE);
+            self.count.resize(n, 0);
         }
         for &p in &self.touched {
             self.rels[p as usize].clear();
-            self.is_touched[p as usize] = false;
             self.count[p as usize] = 0;
         }
         self.touched.clear();
-        if self.seen.len() < self.templates.len() {
-            self.seen.resize_with(self.templates.len(), KeySet::default);
+        if self.seen.len() < prog.templates.len() {
+            self.seen.resize_with(prog.templates.len(), KeySet::default);
         }
         for &t in &self.seen_touched {
             self.seen[t as usize].clear();
         }
         self.seen_touched.clear();
-        for (p, _) in self.delta.drain(..) {
-            self.delta_at[p as usize] = NONE;
-        }
+        self.delta.clear();
         self.taken_ids.clear();
         self.taken.clear();
         self.out.clear();
     }
 
     /// Add an atom: true when it is new (then it is in the next delta).
-    fn add(&mut self, pid: u32, args: &[u32]) -> bool {
+    fn add(&mut self, prog: &Program, pid: u32, args: &[u32]) -> bool {
         let k = pid as usize;
         let rel = &mut self.rels[k];
-        if !self.is_touched[k] {
-            self.is_touched[k] = true;
+        if !rel.touched {
+            rel.touched = true;
             self.touched.push(pid);
             rel.arity = args.len();
-            if rel.idx.len() < self.specs[k].len() {
-                rel.idx.resize_with(self.specs[k].len(), KeyMap::default);
+            if rel.idx.len() < prog.specs[k].len() {
+                rel.idx.resize_with(prog.specs[k].len(), Index::default);
             }
         } else if rel.set.contains(args) {
             return false;
         }
         debug_assert_eq!(rel.arity, args.len());
-        rel.set.insert(Box::from(args));
+        rel.set.insert(Key::new(args));
         let r = rel.n;
         rel.n += 1;
         self.count[k] += 1;
         rel.data.extend_from_slice(args);
         let mut key = [0u32; MAX_ARITY];
-        for (i, pos) in self.specs[k].iter().enumerate() {
+        for (ix, pos) in rel.idx.iter_mut().zip(prog.specs[k].iter()) {
             for (j, &p) in pos.iter().enumerate() {
                 key[j] = args[p];
             }
             let kk = &key[..pos.len()];
-            match rel.idx[i].get_mut(kk) {
-                Some(v) => v.push(r),
+            ix.next.push(NONE);
+            match ix.keys.get_mut(kk) {
+                Some(ends) => {
+                    ix.next[ends.1 as usize] = r;
+                    ends.1 = r;
+                }
                 None => {
-                    rel.idx[i].insert(Box::from(kk), vec![r]);
+                    ix.keys.insert(Key::new(kk), (r, r));
                 }
             }
         }
-        let at = self.delta_at[k];
-        if at == NONE {
-            self.delta_at[k] = self.delta.len() as u32;
-            self.delta.push((pid, vec![r]));
-        } else {
-            self.delta[at as usize].1.push(r);
+        if !rel.in_delta {
+            rel.in_delta = true;
+            self.delta.push(pid);
         }
         true
     }
 
+    #[inline]
     fn contains(&self, pid: u32, args: &[u32]) -> bool {
-        let k = pid as usize;
-        self.is_touched[k] && self.rels[k].set.contains(args)
+        let rel = &self.rels[pid as usize];
+        rel.touched && rel.set.contains(args)
     }
 
     /// Take the facts a new magic atom asks for.
     fn load(
         &mut self,
+        prog: &Program,
         pid: u32,
         args: &[u32],
         facts: &mut dyn Facts,
-        buf: &mut Vec<(u32, Box<[u32]>)>,
+        buf: &mut Vec<(u32, Key)>,
     ) {
-        let n = self.loaders[pid as usize].len();
-        for i in 0..n {
-            let (tp, pos) = {
-                let (tp, pos) = &self.loaders[pid as usize][i];
-                (*tp, pos.clone())
-            };
+        for (tp, pos) in &prog.loaders[pid as usize] {
             buf.clear();
-            facts.lookup(tp, &pos, args, buf);
+            facts.lookup(*tp, pos, args, buf);
             for (id, a) in buf.drain(..) {
                 if self.taken_ids.insert(id) {
-                    self.add(tp, &a);
-                    self.taken.push((tp, a));
+                    self.add(prog, *tp, a.as_slice());
+                    self.taken.push((*tp, a));
                 }
             }
         }
@@ -517,136 +618,129 @@ impl Grounder {
     /// `add`, and with loaders, a new magic atom's facts loaded.
     fn add_loading(
         &mut self,
+        prog: &Program,
         pid: u32,
         args: &[u32],
         facts: &mut Option<&mut dyn Facts>,
-        buf: &mut Vec<(u32, Box<[u32]>)>,
+        buf: &mut Vec<(u32, Key)>,
     ) {
         match facts {
-            Some(f) if !self.loaders[pid as usize].is_empty() => {
+            Some(f) if !prog.loaders[pid as usize].is_empty() => {
                 if !self.contains(pid, args) {
-                    self.add(pid, args);
-                    self.load(pid, args, &mut **f, buf);
+                    self.add(prog, pid, args);
+                    self.load(prog, pid, args, &mut **f, buf);
                 }
             }
             _ => {
-                self.add(pid, args);
+                self.add(prog, pid, args);
             }
         }
     }
 
-    /// One grounding: `atoms` taken up front (without `facts`), or none and every fact loaded
-    /// on demand from `facts`. The instances are left in `out`, the facts loaded in `taken`.
-    pub fn ground(&mut self, atoms: &[(u32, Box<[u32]>)], mut facts: Option<&mut dyn Facts>) {
-        self.reset();
+    fn ground(&mut self, prog: &Program, atoms: &[(u32, Key)], mut facts: Option<&mut dyn Facts>) {
+        self.reset(prog);
         let mut buf = Vec::new();
-        for i in 0..self.static_heads.len() {
-            let (p, a) = self.static_heads[i].clone();
-            self.add(p, &a);
+        for (p, a) in &prog.static_heads {
+            self.add(prog, *p, a.as_slice());
         }
         match facts.as_deref_mut() {
             None => {
                 for (p, a) in atoms {
-                    self.add(*p, a);
+                    self.add(prog, *p, a.as_slice());
                 }
             }
             Some(f) => {
-                for i in 0..self.static_heads.len() {
-                    let (p, a) = self.static_heads[i].clone();
-                    if !self.loaders[p as usize].is_empty() {
-                        self.load(p, &a, f, &mut buf);
+                for (p, a) in &prog.static_heads {
+                    if !prog.loaders[*p as usize].is_empty() {
+                        self.load(prog, *p, a.as_slice(), f, &mut buf);
                     }
                 }
             }
         }
-        let mut g_count = self.g_count.clone();
+        let mut g_count = prog.g_count.clone();
         let mut found: Vec<u32> = Vec::new();
         let mut key: Vec<u32> = Vec::with_capacity(MAX_ARITY + 1);
+        let mut cur: Vec<(u32, u32, u32)> = Vec::new();
         while !self.delta.is_empty() {
-            let cur = std::mem::take(&mut self.delta);
-            for (p, _) in &cur {
-                self.delta_at[*p as usize] = NONE;
+            // the delta of each predicate: its rows since it was last handed out
+            cur.clear();
+            for &p in &self.delta {
+                let rel = &mut self.rels[p as usize];
+                cur.push((p, rel.mark, rel.n));
+                rel.mark = rel.n;
+                rel.in_delta = false;
             }
-            for (pid, rows) in &cur {
-                let pid = *pid;
-                if !self.waiting.is_empty() {
-                    for &r in rows {
+            self.delta.clear();
+            for &(pid, r0, r1) in &cur {
+                if !prog.waiting.is_empty() {
+                    for r in r0..r1 {
                         key.clear();
                         key.push(pid);
                         key.extend_from_slice(self.rels[pid as usize].row(r));
-                        let Some(gs) = self.waiting.get(&key[..]) else {
+                        let Some(gs) = prog.waiting.get(&key[..]) else {
                             continue;
                         };
-                        let gs = gs.clone();
-                        for g in gs {
+                        for &g in gs {
                             g_count[g as usize] -= 1;
                             if g_count[g as usize] == 0 {
-                                let (hp, ha) = self.g_heads[g as usize].clone();
-                                self.add_loading(hp, &ha, &mut facts, &mut buf);
+                                let (hp, ha) = &prog.g_heads[g as usize];
+                                self.add_loading(prog, *hp, ha.as_slice(), &mut facts, &mut buf);
                             }
                         }
                     }
                 }
-                let n_trig = self.triggers[pid as usize].len();
-                for k in 0..n_trig {
-                    let p = self.triggers[pid as usize][k] as usize;
-                    let (a, z) = self.need_at[p];
-                    if self.need[a as usize..z as usize]
+                for &p in &prog.triggers[pid as usize] {
+                    let p = p as usize;
+                    let (a, z) = prog.need_at[p];
+                    if prog.need[a as usize..z as usize]
                         .iter()
                         .any(|&q| self.count[q as usize] == 0)
                     {
                         continue;
                     }
                     found.clear();
-                    let chunks = self.run(p, rows, &mut found);
+                    let plan = &prog.plans[p];
+                    let chunks = self.run(plan, r0, r1, &mut found);
                     if chunks == 0 {
                         continue;
                     }
-                    let plan_ti = self.plans[p].ti;
-                    let nv = self.plans[p].nv;
-                    let ti = plan_ti as usize;
+                    let nv = plan.nv;
+                    let ti = plan.ti as usize;
+                    let t = &prog.templates[ti];
                     for c in 0..chunks {
                         let b = &found[c * nv..(c + 1) * nv];
                         let seen = &mut self.seen[ti];
                         if seen.is_empty() {
-                            self.seen_touched.push(plan_ti);
+                            self.seen_touched.push(plan.ti);
                         }
                         if seen.contains(b) {
                             continue;
                         }
-                        seen.insert(Box::from(b));
-                        self.out.push((plan_ti, Box::from(b)));
+                        let bk = Key::new(b);
+                        seen.insert(bk.clone());
+                        self.out.push((plan.ti, bk));
                         let mut head = [0u32; MAX_ARITY];
-                        let t = &self.templates[ti];
-                        let hp = t.head.pid;
                         let ha = t.head.args.len();
                         for (j, a) in t.head.args.iter().enumerate() {
-                            head[j] = match *a {
-                                Term::Const(c) => c,
-                                Term::Var(v) => b[v as usize],
-                            };
+                            head[j] = value(*a, b);
                         }
-                        self.add_loading(hp, &head[..ha], &mut facts, &mut buf);
+                        self.add_loading(prog, t.head.pid, &head[..ha], &mut facts, &mut buf);
                     }
                 }
             }
         }
     }
 
-    /// Run plan `p` over the delta rows: every binding found appended to `found` (`nv`
+    /// Run a plan over the delta rows `r0..r1`: every binding found appended to `found` (`nv`
     /// numbers each); how many.
-    fn run(&mut self, p: usize, rows: &[u32], found: &mut Vec<u32>) -> usize {
-        let plan = &self.plans[p];
+    fn run(&mut self, plan: &Plan, r0: u32, r1: u32, found: &mut Vec<u32>) -> usize {
         let mut b = [NONE; 64];
         let nv = plan.nv;
-        if nv > 64 {
-            return 0; // refused at load (see `Grounder::check`)
-        }
         let step0 = &plan.steps[0];
         let rel = &self.rels[step0.pid as usize];
         let mut work = 0u64;
         let mut n = 0usize;
-        for &r in rows {
+        for r in r0..r1 {
             work += 1;
             if bind(step0, rel.row(r), &mut b) {
                 step(
@@ -664,29 +758,6 @@ impl Grounder {
         self.work += work;
         self.runs += 1;
         n
-    }
-
-    /// Whether every plan can run (variables per template at most 64).
-    pub fn check(&self) -> Result<(), String> {
-        if self.plans.iter().any(|p| p.nv > 64) {
-            return Err("a template with more than 64 variables".into());
-        }
-        Ok(())
-    }
-
-    /// The atoms of every predicate met this cycle: (pid, rows in order).
-    pub fn model(&self) -> Vec<(u32, Vec<&[u32]>)> {
-        self.touched
-            .iter()
-            .map(|&p| {
-                let rel = &self.rels[p as usize];
-                (p, (0..rel.n).map(|r| rel.row(r)).collect())
-            })
-            .collect()
-    }
-
-    pub fn n_pids(&self) -> usize {
-        self.arity.len()
     }
 }
 
@@ -725,6 +796,9 @@ fn step(
     }
     let st = &steps[s];
     let rel = &rels[st.pid as usize];
+    if rel.n == 0 {
+        return;
+    }
     match st.kind {
         Kind::Delta => unreachable!("the delta is the first step"),
         Kind::Member => {
@@ -732,7 +806,7 @@ fn step(
             for (j, &t) in st.key.iter().enumerate() {
                 key[j] = value(t, b);
             }
-            if rel.n > 0 && rel.set.contains(&key[..st.key.len()]) {
+            if rel.set.contains(&key[..st.key.len()]) {
                 step(rels, steps, s + 1, b, found, n, nv, work);
             }
         }
@@ -745,19 +819,19 @@ fn step(
             }
         }
         Kind::Index(i) => {
-            if rel.n == 0 {
-                return;
-            }
             let mut key = [0u32; MAX_ARITY];
             for (j, &t) in st.key.iter().enumerate() {
                 key[j] = value(t, b);
             }
-            if let Some(rows) = rel.idx[i].get(&key[..st.key.len()]) {
-                for &r in rows {
+            let ix = &rel.idx[i];
+            if let Some(&(first, _)) = ix.keys.get(&key[..st.key.len()]) {
+                let mut r = first;
+                while r != NONE {
                     *work += 1;
                     if bind(st, rel.row(r), b) {
                         step(rels, steps, s + 1, b, found, n, nv, work);
                     }
+                    r = ix.next[r as usize];
                 }
             }
         }
@@ -806,22 +880,29 @@ mod tests {
         })
         .unwrap();
         let n = 6u32;
-        let atoms: Vec<(u32, Box<[u32]>)> = (0..n - 1)
-            .map(|i| (0, Box::from(&[i, i + 1][..])))
-            .collect();
+        let atoms: Vec<(u32, Key)> = (0..n - 1).map(|i| (0, Key::new(&[i, i + 1]))).collect();
         g.ground(&atoms, None);
         // every pair i < j is a t atom, each found once per template that can make it
         let model = g.model();
         let t: Vec<_> = model.iter().find(|(p, _)| *p == 1).unwrap().1.clone();
         assert_eq!(t.len(), (n * (n - 1) / 2) as usize);
         assert_eq!(
-            g.out.len(),
+            g.out().len(),
             (n - 1) as usize + ((n - 1) * (n - 2) / 2) as usize
         );
         // a second cycle on the same grounder gives the same
-        let before = g.out.clone();
+        let before: Vec<_> = g
+            .out()
+            .iter()
+            .map(|(t, k)| (*t, k.as_slice().to_vec()))
+            .collect();
         g.ground(&atoms, None);
-        assert_eq!(g.out, before);
+        let after: Vec<_> = g
+            .out()
+            .iter()
+            .map(|(t, k)| (*t, k.as_slice().to_vec()))
+            .collect();
+        assert_eq!(after, before);
     }
 }
 
@@ -853,8 +934,8 @@ mod tests_zero {
             orders: vec![vec![0]],
         })
         .unwrap();
-        g.add_ground_rule((0, Box::from(&[][..])), vec![]).unwrap();
+        g.add_ground_rule((0, Key::new(&[])), vec![]).unwrap();
         g.ground(&[], None);
-        assert_eq!(g.out.len(), 1);
+        assert_eq!(g.out().len(), 1);
     }
 }

@@ -11,9 +11,12 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
-use crate::ground::{self, Consts, Facts, Shown, TLit, Template, Term, NONE};
+use crate::ground::{self, Consts, Facts, Key, Shown, TLit, Template, Term, H, NONE};
 use crate::store::Store;
 use crate::{utf8, PyStore};
+
+/// An instance as the goal-directed cycle reports it: (origin, body texts, head text, kind).
+type Reported = (i64, Vec<Box<[u8]>>, Box<[u8]>, u8);
 
 #[pyclass(module = "kbs_native", name = "Grounder")]
 pub struct PyGrounder {
@@ -25,12 +28,7 @@ pub struct PyGrounder {
     kinds: Vec<u8>,
     /// per predicate number: its signed name (a fact's text from its atom)
     names: Vec<Box<[u8]>>,
-    /// the theory's literal table: text -> id
-    statics: HashMap<Box<[u8]>, u32>,
-    // -- the cycle's literal table (LiteralTable(first_id)) --
-    extra: HashMap<Box<[u8]>, u32>,
-    extra_texts: Vec<Box<[u8]>>,
-    first_id: u32,
+    lits: Lits,
     // -- the constants of the store last read: its numbers -> ours, ours -> its --
     store_uid: u64,
     s2g: Vec<u32>,
@@ -70,13 +68,20 @@ fn shown(consts: &mut Consts, x: &Bound<'_, PyAny>) -> PyResult<Shown> {
     })
 }
 
-fn atom(consts: &mut Consts, x: &Bound<'_, PyAny>) -> PyResult<(u32, Box<[u32]>)> {
-    let (pid, args): (u32, Bound<'_, PyTuple>) = x.extract()?;
-    let mut a = Vec::with_capacity(args.len());
-    for s in args.iter() {
-        a.push(consts.intern(s.downcast::<PyString>()?.to_str()?.as_bytes()));
+fn atom(consts: &mut Consts, x: &Bound<'_, PyAny>) -> PyResult<(u32, Key)> {
+    let x = x.downcast::<PyTuple>()?;
+    let pid: u32 = x.get_item(0)?.extract()?;
+    let args = x.get_item(1)?;
+    let args = args.downcast::<PyTuple>()?;
+    let mut a = [0u32; ground::MAX_ARITY];
+    let n = args.len();
+    if n > ground::MAX_ARITY {
+        return Err(bad("an atom of too many arguments"));
     }
-    Ok((pid, a.into_boxed_slice()))
+    for (k, s) in args.iter().enumerate() {
+        a[k] = consts.intern(s.downcast::<PyString>()?.to_str()?.as_bytes());
+    }
+    Ok((pid, Key::new(&a[..n])))
 }
 
 /// The text of a literal: `name(a,b)` or `name`.
@@ -111,7 +116,7 @@ struct StoreFacts<'a> {
 }
 
 impl Facts for StoreFacts<'_> {
-    fn lookup(&mut self, pid: u32, pos: &[usize], key: &[u32], out: &mut Vec<(u32, Box<[u32]>)>) {
+    fn lookup(&mut self, pid: u32, pos: &[usize], key: &[u32], out: &mut Vec<(u32, Key)>) {
         let mut k = Vec::with_capacity(key.len());
         let mut known = true;
         for &c in key {
@@ -153,7 +158,7 @@ impl Facts for StoreFacts<'_> {
                 }
                 a.push(g);
             }
-            out.push((s, a.into_boxed_slice()));
+            out.push((s, Key::new(&a)));
         }
     }
 }
@@ -164,7 +169,7 @@ impl PyGrounder {
         &mut self,
         entries: Option<&Bound<'_, PyList>>,
         store: Option<&Bound<'_, PyStore>>,
-    ) -> PyResult<Vec<(u32, Box<[u32]>)>> {
+    ) -> PyResult<Vec<(u32, Key)>> {
         let mut atoms = Vec::new();
         if let Some(entries) = entries {
             for e in entries.iter() {
@@ -199,6 +204,26 @@ impl PyGrounder {
         Ok(atoms)
     }
 
+    fn taken_text(&self, out: &mut Vec<u8>, pid: u32, args: &[u32]) {
+        text_of(
+            out,
+            &self.names[pid as usize],
+            args.iter().copied(),
+            &self.consts,
+        );
+    }
+}
+
+/// The theory's literal table and the cycle's (`LiteralTable(first_id)`), as `_reason` interns.
+struct Lits {
+    /// the theory's: text -> id
+    statics: HashMap<Box<[u8]>, u32, H>,
+    extra: HashMap<Box<[u8]>, u32, H>,
+    extra_texts: Vec<Box<[u8]>>,
+    first_id: u32,
+}
+
+impl Lits {
     fn intern(&mut self, text: &[u8]) -> u32 {
         if let Some(&i) = self.statics.get(text) {
             return i;
@@ -224,15 +249,6 @@ impl PyGrounder {
         } else {
             base
         }
-    }
-
-    fn taken_text(&self, out: &mut Vec<u8>, pid: u32, args: &[u32]) {
-        text_of(
-            out,
-            &self.names[pid as usize],
-            args.iter().copied(),
-            &self.consts,
-        );
     }
 }
 
@@ -296,7 +312,6 @@ impl PyGrounder {
             })
             .map_err(bad)?;
         }
-        core.check().map_err(bad)?;
         for g in ground_rules.iter() {
             let (h, body): (Bound<'_, PyAny>, Bound<'_, PyList>) = g.extract()?;
             let head = atom(&mut consts, &h)?;
@@ -312,7 +327,8 @@ impl PyGrounder {
         if names.len() != n_pids {
             return Err(bad("one name per predicate number"));
         }
-        let mut st = HashMap::with_capacity(statics.len());
+        let mut st: HashMap<Box<[u8]>, u32, H> = HashMap::default();
+        st.reserve(statics.len());
         for (k, v) in statics.iter() {
             let k = k.downcast_into::<PyString>()?;
             st.insert(Box::from(k.to_str()?.as_bytes()), v.extract()?);
@@ -326,10 +342,12 @@ impl PyGrounder {
                 .into_iter()
                 .map(|n| n.into_bytes().into_boxed_slice())
                 .collect(),
-            statics: st,
-            extra: HashMap::new(),
-            extra_texts: Vec::new(),
-            first_id: 0,
+            lits: Lits {
+                statics: st,
+                extra: HashMap::default(),
+                extra_texts: Vec::new(),
+                first_id: 0,
+            },
             store_uid: 0,
             s2g: Vec::new(),
             g2s: Vec::new(),
@@ -361,8 +379,9 @@ impl PyGrounder {
         let s = |b: &[u8]| PyString::new(py, utf8(b));
         let out = PyList::empty(py);
         let mut buf = Vec::new();
-        for (ti, b) in &self.core.out {
-            let t = &self.core.templates[*ti as usize];
+        for (ti, b) in self.core.out() {
+            let b = b.as_slice();
+            let t = &self.core.templates()[*ti as usize];
             shown_text(&mut buf, &t.shown_head, b, &self.consts);
             let head = s(&buf);
             let mut body = Vec::new();
@@ -383,8 +402,8 @@ impl PyGrounder {
             model.set_item(p, l)?;
         }
         let taken = PyList::empty(py);
-        for (p, a) in &self.core.taken {
-            taken.append((*p, args(a)?))?;
+        for (p, a) in self.core.taken() {
+            taken.append((*p, args(a.as_slice())?))?;
         }
         PyTuple::new(py, [out.into_any(), model.into_any(), taken.into_any()])
     }
@@ -409,9 +428,9 @@ impl PyGrounder {
         n_ground: i64,
     ) -> PyResult<Bound<'py, PyTuple>> {
         self.run(entries, store)?;
-        self.extra.clear();
-        self.extra_texts.clear();
-        self.first_id = first_id;
+        self.lits.extra.clear();
+        self.lits.extra_texts.clear();
+        self.lits.first_id = first_id;
         let mut heads: Vec<u32> = Vec::new();
         let mut kinds: Vec<u8> = Vec::new();
         let mut bodies: Vec<Vec<u32>> = Vec::new();
@@ -423,60 +442,60 @@ impl PyGrounder {
                 for e in entries.iter() {
                     let t = e.downcast::<PyTuple>()?.get_item(0)?;
                     let t = t.downcast::<PyString>()?;
-                    let id = self.intern(t.to_str()?.as_bytes());
+                    let id = self.lits.intern(t.to_str()?.as_bytes());
                     heads.push(id);
                     kinds.push(fact_kind);
                     bodies.push(Vec::new());
                 }
-                let out = std::mem::take(&mut self.core.out);
-                for (ti, b) in &out {
+                let (core, lits, consts) = (&self.core, &mut self.lits, &self.consts);
+                for (ti, b) in core.out() {
+                    let b = b.as_slice();
                     let o = self.origin[*ti as usize];
                     if o < 0 {
                         continue;
                     }
-                    let t = &self.core.templates[*ti as usize];
-                    shown_text(&mut buf, &t.shown_head, b, &self.consts);
-                    let sb = t.shown_body.clone();
-                    let h = self.intern(&buf);
-                    let mut body = Vec::with_capacity(sb.len());
-                    for s in &sb {
-                        shown_text(&mut buf, s, b, &self.consts);
-                        body.push(self.intern(&buf));
+                    let t = &core.templates()[*ti as usize];
+                    shown_text(&mut buf, &t.shown_head, b, consts);
+                    let h = lits.intern(&buf);
+                    let mut body = Vec::with_capacity(t.shown_body.len());
+                    for s in &t.shown_body {
+                        shown_text(&mut buf, s, b, consts);
+                        body.push(lits.intern(&buf));
                     }
                     heads.push(h);
                     kinds.push(self.kinds[*ti as usize]);
                     bodies.push(body);
                     origins.push(n_ground + o);
                 }
-                self.core.out = out;
             }
             None => {
                 let mut kept: Vec<Box<[u8]>> = loose
                     .into_iter()
                     .map(|t| t.into_bytes().into_boxed_slice())
                     .collect();
-                for (p, a) in &self.core.taken {
-                    self.taken_text(&mut buf, *p, a);
+                for (p, a) in self.core.taken() {
+                    self.taken_text(&mut buf, *p, a.as_slice());
                     kept.push(Box::from(&buf[..]));
                 }
                 kept.sort_unstable();
                 let l = PyList::empty(py);
                 for t in &kept {
                     l.append(PyString::new(py, utf8(t)))?;
-                    let id = self.intern(t);
+                    let id = self.lits.intern(t);
                     heads.push(id);
                     kinds.push(fact_kind);
                     bodies.push(Vec::new());
                 }
                 kept_py = Some(l);
                 // (origin, body texts, head text, kind) of every reported instance
-                let mut found: Vec<(i64, Vec<Box<[u8]>>, Box<[u8]>, u8)> = Vec::new();
-                for (ti, b) in &self.core.out {
+                let mut found: Vec<Reported> = Vec::new();
+                for (ti, b) in self.core.out() {
+                    let b = b.as_slice();
                     let o = self.origin[*ti as usize];
                     if o < 0 {
                         continue;
                     }
-                    let t = &self.core.templates[*ti as usize];
+                    let t = &self.core.templates()[*ti as usize];
                     shown_text(&mut buf, &t.shown_head, b, &self.consts);
                     let h: Box<[u8]> = Box::from(&buf[..]);
                     let mut body = Vec::with_capacity(t.shown_body.len());
@@ -490,8 +509,8 @@ impl PyGrounder {
                 found.sort_by(|x, y| (x.0, &x.1).cmp(&(y.0, &y.1)));
                 found.dedup_by(|y, x| x.0 == y.0 && x.1 == y.1);
                 for (o, body, h, k) in found {
-                    let hid = self.intern(&h);
-                    let bid = body.iter().map(|t| self.intern(t)).collect();
+                    let hid = self.lits.intern(&h);
+                    let bid = body.iter().map(|t| self.lits.intern(t)).collect();
                     heads.push(hid);
                     kinds.push(k);
                     bodies.push(bid);
@@ -505,7 +524,10 @@ impl PyGrounder {
         }
         let texts = PyList::new(
             py,
-            self.extra_texts.iter().map(|t| PyString::new(py, utf8(t))),
+            self.lits
+                .extra_texts
+                .iter()
+                .map(|t| PyString::new(py, utf8(t))),
         )?;
         let kept_any = match kept_py {
             Some(l) => l.into_any(),
@@ -527,12 +549,12 @@ impl PyGrounder {
     /// Tuples the plans touched since made (for tests that count the work instead of timing).
     #[getter]
     fn work(&self) -> u64 {
-        self.core.work
+        self.core.counters().0
     }
 
     /// Plans run since made (one per triggering delta predicate and round).
     #[getter]
     fn runs(&self) -> u64 {
-        self.core.runs
+        self.core.counters().1
     }
 }
