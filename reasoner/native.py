@@ -65,6 +65,8 @@ def compiled_grounder(
     kinds: list[int],
     origin: list[int] | None = None,
     loaders: dict[int, list[tuple[int, tuple[int, ...]]]] | None = None,
+    g_heads: list[int] | None = None,
+    t_sup: list[tuple[int, int]] | None = None,
 ) -> object | None:
     """A ``kbs_native.Grounder`` running ``g``'s plans (the same join orders), or None without
     the core or for a program beyond it (a literal of more than 16 arguments).
@@ -72,7 +74,9 @@ def compiled_grounder(
     ``statics``: the theory's literal table (text -> id); ``kinds[ti]``/``origin[ti]``: the
     kind and the theory template template ``ti``'s instances report (``origin`` -1: none, a
     magic rule; without, each template reports itself); ``loaders``: the magic predicates'
-    (``DemandGrounder.loaders``).
+    (``DemandGrounder.loaders``); ``g_heads``/``t_sup``: the theory's ground rules' head ids
+    and its superiority pairs naming a template (``Theory.t_sup``), for the pairs between a
+    cycle's instances.
     """
     core = module()
     if core is None:
@@ -115,6 +119,8 @@ def compiled_grounder(
             kinds,
             names,
             statics,
+            list(g_heads or ()),
+            list(t_sup or ()),
         )
     except ValueError:
         return None

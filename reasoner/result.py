@@ -59,7 +59,9 @@ class Result:
     n_fact_end: int
     inst_origin: list[int]
     timings: dict[str, float]
-    extra_ids: dict[str, int] = field(default_factory=dict, repr=False)
+    #: text -> id of the literals new in this cycle (None: made from ``extra_texts`` when
+    #: first asked for, by :meth:`extra_id_map`)
+    extra_ids: dict[str, int] | None = field(default=None, repr=False)
     extra_texts: list[str] = field(default_factory=list, repr=False)
     #: goal-directed reasoning keeps some facts: their 0-based places among the facts given,
     #: found when an explanation first cites one
@@ -92,9 +94,17 @@ class Result:
             self._used = [x for i in ids for x in (i, i + 1)]
         return self._used
 
+    def extra_id_map(self) -> dict[str, int]:
+        """Text -> id of every literal new in this cycle (the ids after the theory's)."""
+        if self.extra_ids is None:
+            first = len(self.theory.table.texts)
+            texts = self.extra_texts
+            self.extra_ids = dict(zip(texts, range(first, first + len(texts)), strict=True))
+        return self.extra_ids
+
     def _id(self, literal: str | Literal) -> int | None:
         text = literal if isinstance(literal, str) else str(literal)
-        ids, extra = self.theory.table.ids, self.extra_ids
+        ids, extra = self.theory.table.ids, self.extra_id_map()
         i = ids.get(text, extra.get(text))
         if i is None:
             canon = str(parse_literal(text))

@@ -314,13 +314,15 @@ class Theory:
             if self._compiled is None:
                 assert self.grounder is not None
                 tkinds = [t.kind for t in self.templates]
-                got = native.compiled_grounder(self.grounder, self.table.ids, tkinds)
+                got = native.compiled_grounder(
+                    self.grounder, self.table.ids, tkinds, None, None, self.g_heads, self.t_sup
+                )
                 self._compiled = False if got is None else got
             return self._compiled or None
         if dg.compiled is None:
             kinds = [self.templates[o].kind if o >= 0 else 0 for o in dg.origin]
             got = native.compiled_grounder(
-                dg.grounder, self.table.ids, kinds, dg.origin, dg.loaders
+                dg.grounder, self.table.ids, kinds, dg.origin, dg.loaders, self.g_heads, self.t_sup
             )
             dg.compiled = False if got is None else got
         return dg.compiled or None
@@ -493,19 +495,17 @@ class Theory:
         t0: float,
     ) -> Result:
         """``_reason``'s result from the compiled grounder's ground rules (facts, then instances,
-        literal ids already numbered as the Python path numbers them)."""
-        kept, hx, kx, bx, inst_origin, extra_texts = grounded
+        literal ids already numbered as the Python path numbers them, and the superiority
+        between instances as ``_template_sup`` finds it)."""
+        kept, hx, kx, bx, inst_origin, extra_texts, t_sup = grounded
         n_static = len(self.g_heads)
         n_fact_end = n_static + (len(kept) if kept is not None else n_entries)
         heads = self.g_heads + hx
         kinds = self.g_kinds + kx
         bodies = self.g_bodies + bx
         first = len(self.table.texts)
-        extra_ids = dict(zip(extra_texts, range(first, first + len(extra_texts)), strict=True))
         t1 = time.perf_counter()
-        sup = self.g_sup
-        if self.t_sup and inst_origin:
-            sup = list(sup) + self._template_sup(heads, n_static, n_fact_end, inst_origin)
+        sup = self.g_sup + t_sup if t_sup else self.g_sup
         concl = native.infer(first + len(extra_texts), heads, kinds, bodies, sup, options)
         t2 = time.perf_counter()
         return Result(
@@ -516,7 +516,7 @@ class Theory:
             n_fact_end,
             inst_origin,
             {"parse_ms": self.parse_ms, "ground_ms": (t1 - t0) * 1e3, "infer_ms": (t2 - t1) * 1e3},
-            extra_ids,
+            None,  # the new literals' ids: made from their texts when first asked for
             extra_texts,
             fact_places=fact_places,
         )

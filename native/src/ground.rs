@@ -299,6 +299,11 @@ struct State {
     out: Vec<(u32, Key)>,
     work: u64,
     runs: u64,
+    /// scratch kept for its capacity: bindings found by a plan, a round's deltas, the loaders'
+    /// lookups
+    found: Vec<u32>,
+    cur: Vec<(u32, u32, u32)>,
+    buf: Vec<(u32, Key)>,
 }
 
 /// The compiled grounder of one program.
@@ -639,7 +644,7 @@ impl State {
 
     fn ground(&mut self, prog: &Program, atoms: &[(u32, Key)], mut facts: Option<&mut dyn Facts>) {
         self.reset(prog);
-        let mut buf = Vec::new();
+        let mut buf = std::mem::take(&mut self.buf);
         for (p, a) in &prog.static_heads {
             self.add(prog, *p, a.as_slice());
         }
@@ -658,9 +663,9 @@ impl State {
             }
         }
         let mut g_count = prog.g_count.clone();
-        let mut found: Vec<u32> = Vec::new();
+        let mut found = std::mem::take(&mut self.found);
         let mut key: Vec<u32> = Vec::with_capacity(MAX_ARITY + 1);
-        let mut cur: Vec<(u32, u32, u32)> = Vec::new();
+        let mut cur = std::mem::take(&mut self.cur);
         while !self.delta.is_empty() {
             // the delta of each predicate: its rows since it was last handed out
             cur.clear();
@@ -729,6 +734,9 @@ impl State {
                 }
             }
         }
+        self.found = found;
+        self.cur = cur;
+        self.buf = buf;
     }
 
     /// Run a plan over the delta rows `r0..r1`: every binding found appended to `found` (`nv`

@@ -29,6 +29,10 @@ pub struct PyGrounder {
     /// per predicate number: its signed name (a fact's text from its atom)
     names: Vec<Box<[u8]>>,
     lits: Lits,
+    /// the theory's ground rules' heads, and its superiority pairs naming a template (by
+    /// origin: ground rule index, or n_ground + template), for the pairs between instances
+    g_heads: Vec<u32>,
+    t_sup: Vec<(i64, i64)>,
     // -- the constants of the store last read: its numbers -> ours, ours -> its --
     store_uid: u64,
     s2g: Vec<u32>,
@@ -204,6 +208,62 @@ impl PyGrounder {
         Ok(atoms)
     }
 
+    /// `Theory._template_sup`: the superiority pairs between this cycle's rules (instances,
+    /// and ground rules) that the template pairs name, complementary heads only. `heads`:
+    /// the cycle's rules after the `n_g` ground ones (`n_facts` facts, then the instances).
+    fn template_sup(
+        &self,
+        n_g: usize,
+        n_facts: usize,
+        heads: &[u32],
+        origins: &[i64],
+    ) -> Vec<(u32, u32)> {
+        let mut out = Vec::new();
+        if self.t_sup.is_empty() || origins.is_empty() {
+            return out;
+        }
+        let first = (n_g + n_facts) as u32;
+        let mut by_origin: HashMap<i64, Vec<u32>, H> = HashMap::default();
+        for (k, &o) in origins.iter().enumerate() {
+            by_origin.entry(o).or_default().push(first + k as u32);
+        }
+        let head_of = |r: u32| {
+            let r = r as usize;
+            if r < n_g {
+                self.g_heads[r]
+            } else {
+                heads[r - n_g]
+            }
+        };
+        let rules = |o: i64| -> Vec<u32> {
+            if o >= n_g as i64 {
+                by_origin.get(&o).cloned().unwrap_or_default()
+            } else if o >= 0 {
+                vec![o as u32]
+            } else {
+                Vec::new()
+            }
+        };
+        let mut by_head: HashMap<u32, Vec<u32>, H> = HashMap::default();
+        for &(w, lo) in &self.t_sup {
+            let ws = rules(w);
+            let ls = rules(lo);
+            if ws.is_empty() || ls.is_empty() {
+                continue;
+            }
+            by_head.clear();
+            for &r in &ls {
+                by_head.entry(head_of(r)).or_default().push(r);
+            }
+            for &r in &ws {
+                if let Some(v) = by_head.get(&(head_of(r) ^ 1)) {
+                    out.extend(v.iter().map(|&s| (r, s)));
+                }
+            }
+        }
+        out
+    }
+
     fn taken_text(&self, out: &mut Vec<u8>, pid: u32, args: &[u32]) {
         text_of(
             out,
@@ -263,7 +323,7 @@ impl PyGrounder {
     /// `statics`: the theory's literal table. ValueError when a template is beyond the plans
     /// compiled here (then the Python grounder runs).
     #[new]
-    #[pyo3(signature = (n_pids, templates, ground_rules, loaders, origin, kinds, names, statics))]
+    #[pyo3(signature = (n_pids, templates, ground_rules, loaders, origin, kinds, names, statics, g_heads, t_sup))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         n_pids: usize,
@@ -274,6 +334,8 @@ impl PyGrounder {
         kinds: Vec<u8>,
         names: Vec<String>,
         statics: &Bound<'_, PyDict>,
+        g_heads: Vec<u32>,
+        t_sup: Vec<(i64, i64)>,
     ) -> PyResult<Self> {
         let mut consts = Consts::default();
         let mut core = ground::Grounder::new(vec![usize::MAX; n_pids]);
@@ -348,6 +410,8 @@ impl PyGrounder {
                 extra_texts: Vec::new(),
                 first_id: 0,
             },
+            g_heads,
+            t_sup,
             store_uid: 0,
             s2g: Vec::new(),
             g2s: Vec::new(),
@@ -409,7 +473,8 @@ impl PyGrounder {
     }
 
     /// One cycle's ground rules as the engine takes them: `(kept, heads, kinds, bodies,
-    /// origins, extra_texts)`, the facts first (one rule of `fact_kind` each), then the
+    /// origins, extra_texts, sup)` (`sup`: the superiority pairs between the cycle's rules the
+    /// template pairs name, as `Theory._template_sup` finds them), the facts first (one rule of `fact_kind` each), then the
     /// instances; literal ids from the theory's table, then new ones from `first_id` (their
     /// texts, both signs, in `extra_texts`). `entries`: the facts `(text, (pid or None,
     /// args))` of the whole theory (`kept` is None); or `store`, to load them from on demand
@@ -431,10 +496,11 @@ impl PyGrounder {
         self.lits.extra.clear();
         self.lits.extra_texts.clear();
         self.lits.first_id = first_id;
-        let mut heads: Vec<u32> = Vec::new();
-        let mut kinds: Vec<u8> = Vec::new();
-        let mut bodies: Vec<Vec<u32>> = Vec::new();
-        let mut origins: Vec<i64> = Vec::new();
+        let cap = self.core.out().len() + entries.map_or(self.core.taken().len(), |e| e.len());
+        let mut heads: Vec<u32> = Vec::with_capacity(cap);
+        let mut kinds: Vec<u8> = Vec::with_capacity(cap);
+        let mut bodies: Vec<Vec<u32>> = Vec::with_capacity(cap);
+        let mut origins: Vec<i64> = Vec::with_capacity(cap);
         let mut buf = Vec::new();
         let mut kept_py = None;
         match entries {
@@ -518,6 +584,9 @@ impl PyGrounder {
                 }
             }
         }
+        let n_facts = heads.len() - origins.len();
+        let sup = self.template_sup(n_ground as usize, n_facts, &heads, &origins);
+        let sup = PyList::new(py, sup)?;
         let bl = PyList::empty(py);
         for b in &bodies {
             bl.append(PyTuple::new(py, b)?)?;
@@ -542,6 +611,7 @@ impl PyGrounder {
                 bl.into_any(),
                 PyList::new(py, origins)?.into_any(),
                 texts.into_any(),
+                sup.into_any(),
             ],
         )
     }

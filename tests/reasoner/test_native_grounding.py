@@ -87,7 +87,7 @@ def program(res) -> dict:
         "n": (res.n_static, res.n_fact_end),
         "origin": list(res.inst_origin),
         "texts": list(res.texts[: len(c.D)]),
-        "extra": dict(res.extra_ids),
+        "extra": res.extra_id_map(),
         "tags": (bytes(c.D), bytes(c.d), bytes(c.S), bytes(c.unfounded)),
         "stamps": (list(c.stamp), list(c.dstamp)),
         "perform": res.perform,
