@@ -422,15 +422,18 @@ class Theory:
                 facts, goals, compiled, fact_kind
             )
         else:
+            cg = None
+            if compiled and self.native_grounding and self.grounder is not None:
+                cg = self.compiled_grounder()
+            if cg is not None:  # the facts' entries read and made distinct there too
+                n_entries, grounded = cg.reason_facts(
+                    facts, self._fact_cache, self._fact, len(self.table.texts), fact_kind,
+                    self.n_ground,
+                )  # fmt: skip
+                return self._result_of(grounded, n_entries, options, None, t0)
             entries = list(dict(self._fact(f) for f in facts).items())  # distinct texts, in order
             if self.grounder is not None:
-                cg = self.compiled_grounder() if compiled and self.native_grounding else None
-                if cg is not None:
-                    grounded = cg.reason(
-                        entries, None, [], len(self.table.texts), fact_kind, self.n_ground
-                    )
-                else:
-                    instances = self.grounder.ground([atom for _, atom in entries])
+                instances = self.grounder.ground([atom for _, atom in entries])
         if grounded is not None:
             return self._result_of(grounded, len(entries), options, fact_places, t0)
         # literals new in this cycle get ids after the theory's own, in a table of the cycle's

@@ -7,6 +7,8 @@
 
 use std::collections::HashMap;
 
+use std::hash::Hasher;
+
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
@@ -33,6 +35,8 @@ pub struct PyGrounder {
     /// origin: ground rule index, or n_ground + template), for the pairs between instances
     g_heads: Vec<u32>,
     t_sup: Vec<(i64, i64)>,
+    /// the canonical texts of a cycle's facts met so far (`reason_facts`)
+    fact_seen: TextTable,
     // -- the constants of the store last read: its numbers -> ours, ours -> its --
     store_uid: u64,
     s2g: Vec<u32>,
@@ -274,41 +278,140 @@ impl PyGrounder {
     }
 }
 
+/// Texts -> ids in one arena, open addressing on a hash computed once per lookup (no
+/// allocation per text; a cycle's table is emptied by a fill, keeping its capacity).
+#[derive(Default)]
+struct TextTable {
+    arena: Vec<u8>,
+    /// per entry: (start, end) in the arena, its id, its hash
+    spans: Vec<(u32, u32)>,
+    ids: Vec<u32>,
+    hashes: Vec<u64>,
+    /// entry number or NONE; a power of two long
+    slots: Vec<u32>,
+}
+
+fn text_hash(t: &[u8]) -> u64 {
+    let mut h = ground::KeyHasher::default();
+    h.write(t);
+    h.write_usize(t.len());
+    // the high bits into the low ones the slots are taken from
+    let x = h.finish();
+    x ^ (x >> 29)
+}
+
+impl TextTable {
+    fn text(&self, e: usize) -> &[u8] {
+        let (a, b) = self.spans[e];
+        &self.arena[a as usize..b as usize]
+    }
+
+    fn find(&self, h: u64, t: &[u8]) -> Option<u32> {
+        if self.slots.is_empty() {
+            return None;
+        }
+        let mask = self.slots.len() - 1;
+        let mut i = h as usize & mask;
+        loop {
+            let e = self.slots[i];
+            if e == NONE {
+                return None;
+            }
+            let e = e as usize;
+            if self.hashes[e] == h && self.text(e) == t {
+                return Some(self.ids[e]);
+            }
+            i = (i + 1) & mask;
+        }
+    }
+
+    fn place(&mut self, e: usize) {
+        let mask = self.slots.len() - 1;
+        let mut i = self.hashes[e] as usize & mask;
+        while self.slots[i] != NONE {
+            i = (i + 1) & mask;
+        }
+        self.slots[i] = e as u32;
+    }
+
+    /// Add a text not in the table.
+    fn insert(&mut self, h: u64, t: &[u8], id: u32) {
+        if (self.spans.len() + 1) * 2 > self.slots.len() {
+            let n = (self.slots.len() * 2).max(256);
+            self.slots.clear();
+            self.slots.resize(n, NONE);
+            for e in 0..self.spans.len() {
+                self.place(e);
+            }
+        }
+        let a = self.arena.len() as u32;
+        self.arena.extend_from_slice(t);
+        self.spans.push((a, self.arena.len() as u32));
+        self.ids.push(id);
+        self.hashes.push(h);
+        self.place(self.spans.len() - 1);
+    }
+
+    fn clear(&mut self) {
+        self.arena.clear();
+        self.spans.clear();
+        self.ids.clear();
+        self.hashes.clear();
+        self.slots.fill(NONE);
+    }
+
+    fn len(&self) -> usize {
+        self.spans.len()
+    }
+}
+
 /// The theory's literal table and the cycle's (`LiteralTable(first_id)`), as `_reason` interns.
+#[derive(Default)]
 struct Lits {
     /// the theory's: text -> id
-    statics: HashMap<Box<[u8]>, u32, H>,
-    extra: HashMap<Box<[u8]>, u32, H>,
-    extra_texts: Vec<Box<[u8]>>,
+    statics: TextTable,
+    /// the cycle's new literals, in id order (both signs: entry k has id first_id + k)
+    extra: TextTable,
     first_id: u32,
+    scratch: Vec<u8>,
 }
 
 impl Lits {
     fn intern(&mut self, text: &[u8]) -> u32 {
-        if let Some(&i) = self.statics.get(text) {
+        let h = text_hash(text);
+        if let Some(i) = self.statics.find(h, text) {
             return i;
         }
-        if let Some(&i) = self.extra.get(text) {
+        if let Some(i) = self.extra.find(h, text) {
             return i;
         }
-        let base = self.first_id + self.extra_texts.len() as u32;
-        let (pos, neg): (Box<[u8]>, Box<[u8]>) = if let Some(rest) = text.strip_prefix(b"-") {
-            (Box::from(rest), Box::from(text))
-        } else {
-            let mut n = Vec::with_capacity(text.len() + 1);
-            n.push(b'-');
-            n.extend_from_slice(text);
-            (Box::from(text), n.into_boxed_slice())
-        };
-        self.extra.insert(pos.clone(), base);
-        self.extra.insert(neg.clone(), base + 1);
-        self.extra_texts.push(pos);
-        self.extra_texts.push(neg);
-        if text.first() == Some(&b'-') {
+        let base = self.first_id + self.extra.len() as u32;
+        let mut other = std::mem::take(&mut self.scratch);
+        other.clear();
+        let id = if let Some(rest) = text.strip_prefix(b"-") {
+            other.extend_from_slice(rest);
+            self.extra.insert(text_hash(&other), &other, base);
+            self.extra.insert(h, text, base + 1);
             base + 1
         } else {
+            other.push(b'-');
+            other.extend_from_slice(text);
+            self.extra.insert(h, text, base);
+            self.extra.insert(text_hash(&other), &other, base + 1);
             base
-        }
+        };
+        self.scratch = other;
+        id
+    }
+
+    fn new_cycle(&mut self, first_id: u32) {
+        self.extra.clear();
+        self.first_id = first_id;
+    }
+
+    /// The new literals' texts, in id order.
+    fn new_texts(&self) -> impl ExactSizeIterator<Item = &[u8]> {
+        (0..self.extra.len()).map(|e| self.extra.text(e))
     }
 }
 
@@ -389,11 +492,11 @@ impl PyGrounder {
         if names.len() != n_pids {
             return Err(bad("one name per predicate number"));
         }
-        let mut st: HashMap<Box<[u8]>, u32, H> = HashMap::default();
-        st.reserve(statics.len());
+        let mut st = TextTable::default();
         for (k, v) in statics.iter() {
             let k = k.downcast_into::<PyString>()?;
-            st.insert(Box::from(k.to_str()?.as_bytes()), v.extract()?);
+            let t = k.to_str()?.as_bytes();
+            st.insert(text_hash(t), t, v.extract()?);
         }
         Ok(PyGrounder {
             core,
@@ -406,12 +509,11 @@ impl PyGrounder {
                 .collect(),
             lits: Lits {
                 statics: st,
-                extra: HashMap::default(),
-                extra_texts: Vec::new(),
-                first_id: 0,
+                ..Lits::default()
             },
             g_heads,
             t_sup,
+            fact_seen: TextTable::default(),
             store_uid: 0,
             s2g: Vec::new(),
             g2s: Vec::new(),
@@ -493,9 +595,7 @@ impl PyGrounder {
         n_ground: i64,
     ) -> PyResult<Bound<'py, PyTuple>> {
         self.run(entries, store)?;
-        self.lits.extra.clear();
-        self.lits.extra_texts.clear();
-        self.lits.first_id = first_id;
+        self.lits.new_cycle(first_id);
         let cap = self.core.out().len() + entries.map_or(self.core.taken().len(), |e| e.len());
         let mut heads: Vec<u32> = Vec::with_capacity(cap);
         let mut kinds: Vec<u8> = Vec::with_capacity(cap);
@@ -593,10 +693,7 @@ impl PyGrounder {
         }
         let texts = PyList::new(
             py,
-            self.lits
-                .extra_texts
-                .iter()
-                .map(|t| PyString::new(py, utf8(t))),
+            self.lits.new_texts().map(|t| PyString::new(py, utf8(t))),
         )?;
         let kept_any = match kept_py {
             Some(l) => l.into_any(),
@@ -614,6 +711,63 @@ impl PyGrounder {
                 sup.into_any(),
             ],
         )
+    }
+
+    /// `reason` for the whole theory on the cycle's facts as given: `(number of distinct
+    /// facts, reason's tuple)`. A fact's entry `(canonical, (pid or None, args))` is `cache`'s
+    /// (a str fact) or `parse(fact)`'s; the facts are those of distinct canonical texts, in
+    /// the order first given (`Theory._reason`'s `entries`).
+    #[pyo3(signature = (facts, cache, parse, first_id, fact_kind, n_ground))]
+    #[allow(clippy::too_many_arguments)]
+    fn reason_facts<'py>(
+        &mut self,
+        py: Python<'py>,
+        facts: &Bound<'py, PyList>,
+        cache: &Bound<'py, PyDict>,
+        parse: &Bound<'py, PyAny>,
+        first_id: u32,
+        fact_kind: u8,
+        n_ground: i64,
+    ) -> PyResult<(usize, Bound<'py, PyTuple>)> {
+        let entries = PyList::empty(py);
+        let mut seen = std::mem::take(&mut self.fact_seen);
+        seen.clear();
+        for f in facts.iter() {
+            let cached = if f.is_exact_instance_of::<PyString>() {
+                cache.get_item(&f)?
+            } else {
+                None
+            };
+            let e = match cached {
+                Some(e) => e,
+                None => match parse.call1((&f,)) {
+                    Ok(e) => e,
+                    Err(err) => {
+                        self.fact_seen = seen;
+                        return Err(err);
+                    }
+                },
+            };
+            let canon = e.downcast::<PyTuple>()?.get_item(0)?;
+            let t = canon.downcast::<PyString>()?.to_str()?.as_bytes();
+            let h = text_hash(t);
+            if seen.find(h, t).is_none() {
+                seen.insert(h, t, 0);
+                entries.append(e)?;
+            }
+        }
+        self.fact_seen = seen;
+        let n = entries.len();
+        let got = self.reason(
+            py,
+            Some(&entries),
+            None,
+            Vec::new(),
+            first_id,
+            fact_kind,
+            n_ground,
+        )?;
+        Ok((n, got))
     }
 
     /// Tuples the plans touched since made (for tests that count the work instead of timing).

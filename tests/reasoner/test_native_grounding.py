@@ -26,6 +26,7 @@ from reasoner import Options, load_theory, native, parse_theory_text
 from reasoner.bench import clutter_facts, clutter_scene, pouring_facts, pouring_theory
 from reasoner.demand import DemandGrounder
 from reasoner.situations import load_suite
+from reasoner.syntax import TheoryError, parse_literal
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.skipif(not native.available(), reason="kbs_native is not built here")
@@ -281,3 +282,25 @@ def test_the_compiled_work_is_linear_in_the_output():
         assert len(out) == n + n * (n - 1) // 2
         per.append((cg.work - before) / len(out))
     assert max(per) < 4 * min(per)
+
+
+def test_facts_in_two_spellings_as_literals_and_refused():
+    """The compiled path reads the facts as given as ``_reason`` does: distinct canonical texts
+    in the order first given, a Literal parsed, a bad fact refused with the same error."""
+    text = pouring_theory()
+    facts = pouring_facts(random.Random(2))
+    respelled = [f.replace(",", ", ") for f in facts if "," in f][:3]
+    given = respelled + facts + [parse_literal(facts[-1]), facts[0]]
+    same_reasoning(text, [given, facts, given])
+    native_th, python_th = parse_theory_text(text, "t.dfl"), parse_theory_text(text, "t.dfl")
+    python_th.native_grounding = False
+    for bad in ("near(a", "p(?x)", parse_literal("q(?y)", True)):
+        errors = []
+        for th in (native_th, python_th):
+            with pytest.raises(TheoryError) as err:
+                th.reason([*facts, bad])
+            errors.append(str(err.value))
+        assert errors[0] == errors[1]
+    # a refused cycle leaves nothing behind: the next one is as it would have been
+    assert program(native_th.reason(facts)) == program(python_th.reason(facts))
+    assert native_th._compiled
