@@ -294,6 +294,9 @@ struct PyStore {
     consts: Vec<Py<PyString>>,
     /// per slot: its arguments as a Python tuple, made when first looked up
     tuples: Vec<Option<Py<PyTuple>>>,
+    /// the last `loose_goals` answer: (prefixes, `loose_changes` then, the slots); a cycle of a
+    /// cluttered scene holds ~20,000 loose facts, scanned each cycle otherwise
+    loose_cache: Option<(Vec<String>, u64, Vec<u32>)>,
 }
 
 /// A Python entry `(canonical, (predicate number or None, arguments))` as the store reads it.
@@ -363,6 +366,7 @@ impl PyStore {
             parse,
             consts: Vec::new(),
             tuples: Vec::new(),
+            loose_cache: None,
         })
     }
 
@@ -482,19 +486,25 @@ impl PyStore {
     /// The loose facts (no predicate number) whose predicate starts with one of `prefixes`
     /// (a leading `-` aside), in order.
     fn loose_goals<'py>(
-        &self,
+        &mut self,
         py: Python<'py>,
         prefixes: Vec<String>,
     ) -> PyResult<Bound<'py, PyList>> {
-        let out = PyList::empty(py);
-        for s in self.inner.loose.iter() {
-            let t = &self.inner.slots[s as usize].text;
-            let bare = t.strip_prefix(b"-").unwrap_or(t);
-            if prefixes.iter().any(|p| bare.starts_with(p.as_bytes())) {
-                out.append(self.slot_text(py, s))?;
+        let version = self.inner.loose_changes;
+        let fresh = matches!(&self.loose_cache, Some((p, v, _)) if *p == prefixes && *v == version);
+        if !fresh {
+            let mut slots = Vec::new();
+            for s in self.inner.loose.iter() {
+                let t = &self.inner.slots[s as usize].text;
+                let bare = t.strip_prefix(b"-").unwrap_or(t);
+                if prefixes.iter().any(|p| bare.starts_with(p.as_bytes())) {
+                    slots.push(s);
+                }
             }
+            self.loose_cache = Some((prefixes, version, slots));
         }
-        Ok(out)
+        let slots = &self.loose_cache.as_ref().expect("made").2;
+        PyList::new(py, slots.iter().map(|&s| self.slot_text(py, s)))
     }
 
     /// The given texts (distinct), in no particular order.

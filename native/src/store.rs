@@ -113,6 +113,8 @@ pub struct Store {
     seq: u64,
     /// the loose facts, in order
     pub loose: Bucket,
+    /// how often the loose facts changed (what a cache of the loose goals is valid for)
+    pub loose_changes: u64,
     /// per predicate number (a vector by number), and the numbers in the order first taken
     pub by_pid: Vec<Option<Bucket>>,
     pub pid_order: Vec<u32>,
@@ -263,6 +265,7 @@ impl Store {
         let pid = p.pid;
         if pid == LOOSE {
             self.loose.push(seq, s);
+            self.loose_changes += 1;
             return s;
         }
         let k = pid as usize;
@@ -291,6 +294,7 @@ impl Store {
         self.canon.remove(&text[..]);
         if pid == LOOSE {
             self.loose.remove(seq);
+            self.loose_changes += 1;
         } else {
             self.by_pid[pid as usize]
                 .as_mut()
@@ -392,6 +396,7 @@ impl Store {
         let pids = std::mem::take(&mut self.pids);
         *self = Store {
             uid: self.uid,
+            loose_changes: self.loose_changes + 1,
             consts,
             const_text,
             pids,
