@@ -124,6 +124,62 @@ struct Plan {
     steps: Vec<Step>,
 }
 
+/// A step as the plans run it: its key, checks and binds ranges of the program's pools, so
+/// that every plan of a program lies in four arrays (a plan's memory is cold each cycle, and
+/// a step's own vectors were a cache miss each).
+#[derive(Clone, Copy, Debug)]
+struct CStep {
+    pid: u32,
+    kind: Kind,
+    key: (u32, u32),
+    checks: (u32, u32),
+    binds: (u32, u32),
+}
+
+/// A plan as it runs: its template, variables, and its steps' range of `Pools::steps`.
+#[derive(Clone, Copy, Debug)]
+struct CPlan {
+    ti: u32,
+    nv: u32,
+    steps: (u32, u32),
+}
+
+#[derive(Default)]
+struct Pools {
+    steps: Vec<CStep>,
+    keys: Vec<Term>,
+    checks: Vec<(u32, Term)>,
+    binds: Vec<(u32, u32)>,
+}
+
+impl Pools {
+    fn add(&mut self, plan: &Plan) -> CPlan {
+        let s0 = self.steps.len() as u32;
+        for st in &plan.steps {
+            let k0 = self.keys.len() as u32;
+            self.keys.extend_from_slice(&st.key);
+            let c0 = self.checks.len() as u32;
+            self.checks
+                .extend(st.checks.iter().map(|&(k, t)| (k as u32, t)));
+            let b0 = self.binds.len() as u32;
+            self.binds
+                .extend(st.binds.iter().map(|&(k, v)| (k as u32, v)));
+            self.steps.push(CStep {
+                pid: st.pid,
+                kind: st.kind,
+                key: (k0, self.keys.len() as u32),
+                checks: (c0, self.checks.len() as u32),
+                binds: (b0, self.binds.len() as u32),
+            });
+        }
+        CPlan {
+            ti: plan.ti,
+            nv: plan.nv as u32,
+            steps: (s0, self.steps.len() as u32),
+        }
+    }
+}
+
 /// Constants: text -> number (in the order first met, never forgotten) and back.
 #[derive(Default)]
 pub struct Consts {
@@ -259,7 +315,8 @@ pub trait Facts {
 #[derive(Default)]
 struct Program {
     templates: Vec<Template>,
-    plans: Vec<Plan>,
+    plans: Vec<CPlan>,
+    pools: Pools,
     /// per predicate: the plans its delta triggers, in the Python order
     triggers: Vec<Vec<u32>>,
     /// per plan: the range of `need` holding the predicates of its other steps (a plan with
@@ -395,7 +452,8 @@ impl Grounder {
                 }
             }
             prog.need_at.push((start, prog.need.len() as u32));
-            prog.plans.push(plan);
+            let cp = prog.pools.add(&plan);
+            prog.plans.push(cp);
             prog.triggers[pid].push(p);
         }
         self.prog.templates.push(t);
@@ -705,11 +763,11 @@ impl State {
                     }
                     found.clear();
                     let plan = &prog.plans[p];
-                    let chunks = self.run(plan, r0, r1, &mut found);
+                    let chunks = self.run(&prog.pools, plan, r0, r1, &mut found);
                     if chunks == 0 {
                         continue;
                     }
-                    let nv = plan.nv;
+                    let nv = plan.nv as usize;
                     let ti = plan.ti as usize;
                     let t = &prog.templates[ti];
                     for c in 0..chunks {
@@ -741,26 +799,30 @@ impl State {
 
     /// Run a plan over the delta rows `r0..r1`: every binding found appended to `found` (`nv`
     /// numbers each); how many.
-    fn run(&mut self, plan: &Plan, r0: u32, r1: u32, found: &mut Vec<u32>) -> usize {
-        let mut b = [NONE; 64];
-        let nv = plan.nv;
-        let step0 = &plan.steps[0];
+    fn run(
+        &mut self,
+        pools: &Pools,
+        plan: &CPlan,
+        r0: u32,
+        r1: u32,
+        found: &mut Vec<u32>,
+    ) -> usize {
+        let mut b = [0u32; 64];
+        let steps = &pools.steps[plan.steps.0 as usize..plan.steps.1 as usize];
+        let cx = Ctx {
+            rels: &self.rels,
+            pools,
+            steps,
+            nv: plan.nv as usize,
+        };
+        let step0 = &steps[0];
         let rel = &self.rels[step0.pid as usize];
         let mut work = 0u64;
         let mut n = 0usize;
         for r in r0..r1 {
             work += 1;
-            if bind(step0, rel.row(r), &mut b) {
-                step(
-                    &self.rels,
-                    &plan.steps,
-                    1,
-                    &mut b,
-                    found,
-                    &mut n,
-                    nv,
-                    &mut work,
-                );
+            if cx.bind(step0, rel.row(r), &mut b) {
+                cx.step(1, &mut b, found, &mut n, &mut work);
             }
         }
         self.work += work;
@@ -777,69 +839,73 @@ fn value(t: Term, b: &[u32]) -> u32 {
     }
 }
 
-/// Bind a step's new variables from a row, then check the rest.
-#[inline]
-fn bind(s: &Step, row: &[u32], b: &mut [u32]) -> bool {
-    for &(k, v) in &s.binds {
-        b[v as usize] = row[k];
-    }
-    s.checks.iter().all(|&(k, t)| row[k] == value(t, b))
+/// What a plan's steps read while it runs.
+struct Ctx<'a> {
+    rels: &'a [Rel],
+    pools: &'a Pools,
+    steps: &'a [CStep],
+    nv: usize,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn step(
-    rels: &[Rel],
-    steps: &[Step],
-    s: usize,
-    b: &mut [u32],
-    found: &mut Vec<u32>,
-    n: &mut usize,
-    nv: usize,
-    work: &mut u64,
-) {
-    if s == steps.len() {
-        found.extend_from_slice(&b[..nv]);
-        *n += 1;
-        return;
-    }
-    let st = &steps[s];
-    let rel = &rels[st.pid as usize];
-    if rel.n == 0 {
-        return;
-    }
-    match st.kind {
-        Kind::Delta => unreachable!("the delta is the first step"),
-        Kind::Member => {
-            let mut key = [0u32; MAX_ARITY];
-            for (j, &t) in st.key.iter().enumerate() {
-                key[j] = value(t, b);
-            }
-            if rel.set.contains(&key[..st.key.len()]) {
-                step(rels, steps, s + 1, b, found, n, nv, work);
-            }
+impl Ctx<'_> {
+    /// Bind a step's new variables from a row, then check the rest.
+    #[inline]
+    fn bind(&self, s: &CStep, row: &[u32], b: &mut [u32]) -> bool {
+        for &(k, v) in &self.pools.binds[s.binds.0 as usize..s.binds.1 as usize] {
+            b[v as usize] = row[k as usize];
         }
-        Kind::Scan => {
-            for r in 0..rel.n {
-                *work += 1;
-                if bind(st, rel.row(r), b) {
-                    step(rels, steps, s + 1, b, found, n, nv, work);
+        self.pools.checks[s.checks.0 as usize..s.checks.1 as usize]
+            .iter()
+            .all(|&(k, t)| row[k as usize] == value(t, b))
+    }
+
+    #[inline]
+    fn key<'k>(&self, s: &CStep, b: &[u32], key: &'k mut [u32; MAX_ARITY]) -> &'k [u32] {
+        let terms = &self.pools.keys[s.key.0 as usize..s.key.1 as usize];
+        for (j, &t) in terms.iter().enumerate() {
+            key[j] = value(t, b);
+        }
+        &key[..terms.len()]
+    }
+
+    fn step(&self, s: usize, b: &mut [u32], found: &mut Vec<u32>, n: &mut usize, work: &mut u64) {
+        if s == self.steps.len() {
+            found.extend_from_slice(&b[..self.nv]);
+            *n += 1;
+            return;
+        }
+        let st = &self.steps[s];
+        let rel = &self.rels[st.pid as usize];
+        if rel.n == 0 {
+            return;
+        }
+        let mut key = [0u32; MAX_ARITY];
+        match st.kind {
+            Kind::Delta => unreachable!("the delta is the first step"),
+            Kind::Member => {
+                if rel.set.contains(self.key(st, b, &mut key)) {
+                    self.step(s + 1, b, found, n, work);
                 }
             }
-        }
-        Kind::Index(i) => {
-            let mut key = [0u32; MAX_ARITY];
-            for (j, &t) in st.key.iter().enumerate() {
-                key[j] = value(t, b);
-            }
-            let ix = &rel.idx[i];
-            if let Some(&(first, _)) = ix.keys.get(&key[..st.key.len()]) {
-                let mut r = first;
-                while r != NONE {
+            Kind::Scan => {
+                for r in 0..rel.n {
                     *work += 1;
-                    if bind(st, rel.row(r), b) {
-                        step(rels, steps, s + 1, b, found, n, nv, work);
+                    if self.bind(st, rel.row(r), b) {
+                        self.step(s + 1, b, found, n, work);
                     }
-                    r = ix.next[r as usize];
+                }
+            }
+            Kind::Index(i) => {
+                let ix = &rel.idx[i];
+                if let Some(&(first, _)) = ix.keys.get(self.key(st, b, &mut key)) {
+                    let mut r = first;
+                    while r != NONE {
+                        *work += 1;
+                        if self.bind(st, rel.row(r), b) {
+                            self.step(s + 1, b, found, n, work);
+                        }
+                        r = ix.next[r as usize];
+                    }
                 }
             }
         }
