@@ -67,6 +67,9 @@ def compiled_grounder(
     loaders: dict[int, list[tuple[int, tuple[int, ...]]]] | None = None,
     g_heads: list[int] | None = None,
     t_sup: list[tuple[int, int]] | None = None,
+    g_kinds: list[int] | None = None,
+    g_bodies: list[tuple[int, ...]] | None = None,
+    g_sup: list[tuple[int, int]] | None = None,
 ) -> object | None:
     """A ``kbs_native.Grounder`` running ``g``'s plans (the same join orders), or None without
     the core or for a program beyond it (a literal of more than 16 arguments).
@@ -76,7 +79,8 @@ def compiled_grounder(
     magic rule; without, each template reports itself); ``loaders``: the magic predicates'
     (``DemandGrounder.loaders``); ``g_heads``/``t_sup``: the theory's ground rules' head ids
     and its superiority pairs naming a template (``Theory.t_sup``), for the pairs between a
-    cycle's instances.
+    cycle's instances; ``g_kinds``/``g_bodies``/``g_sup``: the rest of its ground rules and
+    their superiority, for the inference run with the grounding (:func:`variant`).
     """
     core = module()
     if core is None:
@@ -121,9 +125,23 @@ def compiled_grounder(
             statics,
             list(g_heads or ()),
             list(t_sup or ()),
+            list(g_kinds or ()),
+            list(g_bodies or ()),
+            list(g_sup or ()),
         )
     except ValueError:
         return None
+
+
+def variant(options: Options) -> tuple[bool, bool, bool, int, int]:
+    """The engine's variant as ``kbs_native`` takes it (``Grounder.reason``'s ``variant``)."""
+    return (
+        options.ambiguity == "propagating",
+        options.team_defeat,
+        options.well_founded,
+        STRICT,
+        DEFEATER,
+    )
 
 
 def _signed(lit: Literal) -> str:
@@ -197,19 +215,22 @@ def infer(
             "the native engine is not built here (scripts/setup.sh builds it where cargo is "
             "present); use engine 'python' or 'auto'"
         )
+    got = core.infer(n_lits, heads, kinds, bodies, sup_pairs, *variant(options))
+    return conclusions(got, heads, kinds, bodies, sup_pairs, options)
+
+
+def conclusions(
+    got: tuple,
+    heads: list[int],
+    kinds: list[int],
+    bodies: list[tuple[int, ...]],
+    sup_pairs: list[tuple[int, int]],
+    options: Options,
+) -> NativeConclusions:
+    """The conclusions of the compiled engine's answer ``(D, d, S, unfounded, stamp, dstamp,
+    rounds)`` on these rules (``kbs_native.infer``'s, or ``Grounder.reason``'s with a variant)."""
+    D, d, S, unfounded, stamp, dstamp, rounds = got
     AP = options.ambiguity == "propagating"
-    D, d, S, unfounded, stamp, dstamp, rounds = core.infer(
-        n_lits,
-        heads,
-        kinds,
-        bodies,
-        sup_pairs,
-        AP,
-        options.team_defeat,
-        options.well_founded,
-        STRICT,
-        DEFEATER,
-    )
     out = NativeConclusions()
     out.D, out.d, out.S = D, d, S
     out.stamp, out.dstamp, out.unfounded = stamp, dstamp, unfounded

@@ -315,17 +315,22 @@ class Theory:
                 assert self.grounder is not None
                 tkinds = [t.kind for t in self.templates]
                 got = native.compiled_grounder(
-                    self.grounder, self.table.ids, tkinds, None, None, self.g_heads, self.t_sup
+                    self.grounder, self.table.ids, tkinds, None, None, *self._engine_rules()
                 )
                 self._compiled = False if got is None else got
             return self._compiled or None
         if dg.compiled is None:
             kinds = [self.templates[o].kind if o >= 0 else 0 for o in dg.origin]
             got = native.compiled_grounder(
-                dg.grounder, self.table.ids, kinds, dg.origin, dg.loaders, self.g_heads, self.t_sup
+                dg.grounder, self.table.ids, kinds, dg.origin, dg.loaders, *self._engine_rules()
             )
             dg.compiled = False if got is None else got
         return dg.compiled or None
+
+    def _engine_rules(self) -> tuple:
+        """What the compiled grounder needs of the ground rules: heads, the template
+        superiority pairs, kinds, bodies and their own superiority."""
+        return (self.g_heads, self.t_sup, self.g_kinds, self.g_bodies, self.g_sup)
 
     def prepare_like(self, old: Theory) -> None:
         """Make goal-directed reasoning ready for the facts ``old`` saw last (before a swap).
@@ -354,7 +359,12 @@ class Theory:
         return FactStore(self._fact, pids, native.fact_store(pids, self._fact))
 
     def _demanded(
-        self, facts: list[str | Literal], goals: tuple[str, ...], compiled: bool, fact_kind: int
+        self,
+        facts: list[str | Literal],
+        goals: tuple[str, ...],
+        compiled: bool,
+        fact_kind: int,
+        options: Options,
     ) -> tuple[list[tuple[str, tuple]], list[tuple[int, str, tuple[str, ...]]], Callable, tuple]:
         """Goal-directed grounding: (the kept facts, the instances, their places among ``facts``,
         None), or on the compiled grounder ([], [], the places, its ground rules).
@@ -382,6 +392,7 @@ class Theory:
                     len(self.table.texts),
                     fact_kind,
                     self.n_ground,
+                    native.variant(options),
                 )
                 distinct = store.distinct()
                 texts = grounded[0]
@@ -419,7 +430,7 @@ class Theory:
         grounded: tuple | None = None
         if goals and self.grounder is not None and len(facts) >= demand_min_facts:
             entries, instances, fact_places, grounded = self._demanded(
-                facts, goals, compiled, fact_kind
+                facts, goals, compiled, fact_kind, options
             )
         else:
             cg = None
@@ -428,7 +439,7 @@ class Theory:
             if cg is not None:  # the facts' entries read and made distinct there too
                 n_entries, grounded = cg.reason_facts(
                     facts, self._fact_cache, self._fact, len(self.table.texts), fact_kind,
-                    self.n_ground,
+                    self.n_ground, native.variant(options),
                 )  # fmt: skip
                 return self._result_of(grounded, n_entries, options, None, t0)
             entries = list(dict(self._fact(f) for f in facts).items())  # distinct texts, in order
@@ -499,18 +510,24 @@ class Theory:
     ) -> Result:
         """``_reason``'s result from the compiled grounder's ground rules (facts, then instances,
         literal ids already numbered as the Python path numbers them, and the superiority
-        between instances as ``_template_sup`` finds it)."""
-        kept, hx, kx, bx, inst_origin, extra_texts, t_sup = grounded
+        between instances as ``_template_sup`` finds it; with the engine's answer when it ran
+        there too)."""
+        kept, hx, kx, bx, inst_origin, extra_texts, t_sup = grounded[:7]
         n_static = len(self.g_heads)
         n_fact_end = n_static + (len(kept) if kept is not None else n_entries)
         heads = self.g_heads + hx
         kinds = self.g_kinds + kx
         bodies = self.g_bodies + bx
         first = len(self.table.texts)
-        t1 = time.perf_counter()
         sup = self.g_sup + t_sup if t_sup else self.g_sup
-        concl = native.infer(first + len(extra_texts), heads, kinds, bodies, sup, options)
-        t2 = time.perf_counter()
+        if len(grounded) == 9:  # inferred with the grounding
+            concl = native.conclusions(grounded[7], heads, kinds, bodies, sup, options)
+            t2 = time.perf_counter()
+            t1 = t2 - grounded[8]
+        else:
+            t1 = time.perf_counter()
+            concl = native.infer(first + len(extra_texts), heads, kinds, bodies, sup, options)
+            t2 = time.perf_counter()
         return Result(
             self,
             concl,

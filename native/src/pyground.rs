@@ -11,7 +11,7 @@ use std::hash::Hasher;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString, PyTuple};
+use pyo3::types::{PyBytes, PyDict, PyList, PyString, PyTuple};
 
 use crate::ground::{self, Consts, Facts, Key, Shown, TLit, Template, Term, H, NONE};
 use crate::store::Store;
@@ -35,6 +35,11 @@ pub struct PyGrounder {
     /// origin: ground rule index, or n_ground + template), for the pairs between instances
     g_heads: Vec<u32>,
     t_sup: Vec<(i64, i64)>,
+    /// the rest of the theory's ground rules and their superiority (the engine's input
+    /// before the cycle's rules), for `variant`: the inference run here
+    g_kinds: Vec<u8>,
+    g_bodies: Vec<Vec<u32>>,
+    g_sup: Vec<(u32, u32)>,
     /// the canonical texts of a cycle's facts met so far (`reason_facts`)
     fact_seen: TextTable,
     // -- the constants of the store last read: its numbers -> ours, ours -> its --
@@ -268,6 +273,68 @@ impl PyGrounder {
         out
     }
 
+    /// `kbs_native.infer` on the theory's ground rules then the cycle's: its answer as a
+    /// tuple, then the seconds the engine took.
+    fn infer<'py>(
+        &self,
+        py: Python<'py>,
+        heads: &[u32],
+        kinds: &[u8],
+        bodies: &[Vec<u32>],
+        sup: &[(u32, u32)],
+        v: (bool, bool, bool, u8, u8),
+    ) -> PyResult<[Bound<'py, PyAny>; 2]> {
+        let t0 = std::time::Instant::now();
+        let n_lits = self.lits.first_id as usize + self.lits.extra.len();
+        let mut all_heads = Vec::with_capacity(self.g_heads.len() + heads.len());
+        all_heads.extend_from_slice(&self.g_heads);
+        all_heads.extend_from_slice(heads);
+        let mut all_kinds = Vec::with_capacity(all_heads.len());
+        all_kinds.extend_from_slice(&self.g_kinds);
+        all_kinds.extend_from_slice(kinds);
+        let mut all_bodies = Vec::with_capacity(all_heads.len());
+        all_bodies.extend(self.g_bodies.iter().cloned());
+        all_bodies.extend(bodies.iter().cloned());
+        let mut all_sup = Vec::with_capacity(self.g_sup.len() + sup.len());
+        all_sup.extend_from_slice(&self.g_sup);
+        all_sup.extend_from_slice(sup);
+        let n_rules = all_heads.len() as u32;
+        let bad_id = all_heads.iter().any(|&h| h as usize >= n_lits)
+            || all_bodies.iter().flatten().any(|&a| a as usize >= n_lits)
+            || all_sup.iter().any(|&(w, lo)| w >= n_rules || lo >= n_rules);
+        if bad_id || !n_lits.is_multiple_of(2) {
+            return Err(bad("an id out of range"));
+        }
+        let g = crate::engine::Ground {
+            n_lits,
+            heads: &all_heads,
+            kinds: &all_kinds,
+            bodies: &all_bodies,
+            sup_pairs: &all_sup,
+            strict: v.3,
+            defeater: v.4,
+        };
+        let variant = crate::engine::Variant {
+            ap: v.0,
+            td: v.1,
+            wf: v.2,
+        };
+        let c = crate::engine::infer(&g, variant);
+        let out = (
+            PyBytes::new(py, &c.big_d),
+            PyBytes::new(py, &c.d),
+            PyBytes::new(py, &c.s),
+            PyBytes::new(py, &c.unfounded),
+            c.stamp,
+            c.dstamp,
+            c.rounds,
+        )
+            .into_pyobject(py)?
+            .into_any();
+        let secs = t0.elapsed().as_secs_f64().into_pyobject(py)?.into_any();
+        Ok([out, secs])
+    }
+
     fn taken_text(&self, out: &mut Vec<u8>, pid: u32, args: &[u32]) {
         text_of(
             out,
@@ -426,7 +493,7 @@ impl PyGrounder {
     /// `statics`: the theory's literal table. ValueError when a template is beyond the plans
     /// compiled here (then the Python grounder runs).
     #[new]
-    #[pyo3(signature = (n_pids, templates, ground_rules, loaders, origin, kinds, names, statics, g_heads, t_sup))]
+    #[pyo3(signature = (n_pids, templates, ground_rules, loaders, origin, kinds, names, statics, g_heads, t_sup, g_kinds, g_bodies, g_sup))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         n_pids: usize,
@@ -439,7 +506,13 @@ impl PyGrounder {
         statics: &Bound<'_, PyDict>,
         g_heads: Vec<u32>,
         t_sup: Vec<(i64, i64)>,
+        g_kinds: Vec<u8>,
+        g_bodies: Vec<Vec<u32>>,
+        g_sup: Vec<(u32, u32)>,
     ) -> PyResult<Self> {
+        if g_kinds.len() != g_heads.len() || g_bodies.len() != g_heads.len() {
+            return Err(bad("one kind and one body per ground rule"));
+        }
         let mut consts = Consts::default();
         let mut core = ground::Grounder::new(vec![usize::MAX; n_pids]);
         if origin.len() != templates.len() || kinds.len() != templates.len() {
@@ -513,6 +586,9 @@ impl PyGrounder {
             },
             g_heads,
             t_sup,
+            g_kinds,
+            g_bodies,
+            g_sup,
             fact_seen: TextTable::default(),
             store_uid: 0,
             s2g: Vec::new(),
@@ -581,8 +657,12 @@ impl PyGrounder {
     /// texts, both signs, in `extra_texts`). `entries`: the facts `(text, (pid or None,
     /// args))` of the whole theory (`kept` is None); or `store`, to load them from on demand
     /// (goal-directed: `kept` the sorted texts of the facts taken and of `loose`, the
-    /// instances merged across adornments and sorted by rule and body).
-    #[pyo3(signature = (entries, store, loose, first_id, fact_kind, n_ground))]
+    /// instances merged across adornments and sorted by rule and body). With `variant`
+    /// `(ambiguity propagating, team defeat, well-founded, strict, defeater)`, the engine runs
+    /// here too, on the theory's ground rules then these (what `kbs_native.infer` would be
+    /// handed), and its answer `(D, d, S, unfounded, stamp, dstamp, rounds)` and the seconds
+    /// it took follow as an eighth and ninth item.
+    #[pyo3(signature = (entries, store, loose, first_id, fact_kind, n_ground, variant=None))]
     #[allow(clippy::too_many_arguments)]
     fn reason<'py>(
         &mut self,
@@ -593,6 +673,7 @@ impl PyGrounder {
         first_id: u32,
         fact_kind: u8,
         n_ground: i64,
+        variant: Option<(bool, bool, bool, u8, u8)>,
     ) -> PyResult<Bound<'py, PyTuple>> {
         self.run(entries, store)?;
         self.lits.new_cycle(first_id);
@@ -686,6 +767,10 @@ impl PyGrounder {
         }
         let n_facts = heads.len() - origins.len();
         let sup = self.template_sup(n_ground as usize, n_facts, &heads, &origins);
+        let concl = match variant {
+            None => None,
+            Some(v) => Some(self.infer(py, &heads, &kinds, &bodies, &sup, v)?),
+        };
         let sup = PyList::new(py, sup)?;
         let bl = PyList::empty(py);
         for b in &bodies {
@@ -699,25 +784,24 @@ impl PyGrounder {
             Some(l) => l.into_any(),
             None => py.None().into_bound(py),
         };
-        PyTuple::new(
-            py,
-            [
-                kept_any,
-                PyList::new(py, heads)?.into_any(),
-                PyList::new(py, kinds)?.into_any(),
-                bl.into_any(),
-                PyList::new(py, origins)?.into_any(),
-                texts.into_any(),
-                sup.into_any(),
-            ],
-        )
+        let mut items = vec![
+            kept_any,
+            PyList::new(py, heads)?.into_any(),
+            PyList::new(py, kinds)?.into_any(),
+            bl.into_any(),
+            PyList::new(py, origins)?.into_any(),
+            texts.into_any(),
+            sup.into_any(),
+        ];
+        items.extend(concl.into_iter().flatten());
+        PyTuple::new(py, items)
     }
 
     /// `reason` for the whole theory on the cycle's facts as given: `(number of distinct
     /// facts, reason's tuple)`. A fact's entry `(canonical, (pid or None, args))` is `cache`'s
     /// (a str fact) or `parse(fact)`'s; the facts are those of distinct canonical texts, in
     /// the order first given (`Theory._reason`'s `entries`).
-    #[pyo3(signature = (facts, cache, parse, first_id, fact_kind, n_ground))]
+    #[pyo3(signature = (facts, cache, parse, first_id, fact_kind, n_ground, variant=None))]
     #[allow(clippy::too_many_arguments)]
     fn reason_facts<'py>(
         &mut self,
@@ -728,6 +812,7 @@ impl PyGrounder {
         first_id: u32,
         fact_kind: u8,
         n_ground: i64,
+        variant: Option<(bool, bool, bool, u8, u8)>,
     ) -> PyResult<(usize, Bound<'py, PyTuple>)> {
         let entries = PyList::empty(py);
         let mut seen = std::mem::take(&mut self.fact_seen);
@@ -766,6 +851,7 @@ impl PyGrounder {
             first_id,
             fact_kind,
             n_ground,
+            variant,
         )?;
         Ok((n, got))
     }
