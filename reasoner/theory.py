@@ -426,7 +426,7 @@ class Theory:
         fact_places: Callable[[], list[int]] | None = None
         fact_kind = STRICT if options.fact_kind == "strict" else DEFEASIBLE
         compiled = native.chosen(options) == "native"
-        # the compiled grounder's (kept, heads, kinds, bodies, origins, new texts), if it ran
+        # the compiled grounder's answer (Grounder.reason's tuple), if it ran
         grounded: tuple | None = None
         if goals and self.grounder is not None and len(facts) >= demand_min_facts:
             entries, instances, fact_places, grounded = self._demanded(
