@@ -218,8 +218,10 @@ class Theory:
         #: on the native engine, ground with the compiled grounder (``kbs_native.Grounder``)
         #: where it is built; False keeps the Python one (the reference) beside the native engine
         self.native_grounding = True
-        #: the compiled grounder of the whole theory: None until first asked, False if refused
+        #: the compiled grounder of the whole theory: None until first asked, False if refused;
+        #: it keeps its cycle's state, so one call at a time (the service's workers share it)
         self._compiled: object | None = None
+        self._compiled_lock = threading.Lock()
         self._store: FactStore | None = None
         self._demand_lock = threading.Lock()
         self._fact_cache: dict[str, tuple[str, tuple]] = {}
@@ -437,10 +439,11 @@ class Theory:
             if compiled and self.native_grounding and self.grounder is not None:
                 cg = self.compiled_grounder()
             if cg is not None:  # the facts' entries read and made distinct there too
-                n_entries, grounded = cg.reason_facts(
-                    facts, self._fact_cache, self._fact, len(self.table.texts), fact_kind,
-                    self.n_ground, native.variant(options),
-                )  # fmt: skip
+                with self._compiled_lock:
+                    n_entries, grounded = cg.reason_facts(
+                        facts, self._fact_cache, self._fact, len(self.table.texts), fact_kind,
+                        self.n_ground, native.variant(options),
+                    )  # fmt: skip
                 return self._result_of(grounded, n_entries, options, None, t0)
             entries = list(dict(self._fact(f) for f in facts).items())  # distinct texts, in order
             if self.grounder is not None:

@@ -304,3 +304,42 @@ def test_facts_in_two_spellings_as_literals_and_refused():
     # a refused cycle leaves nothing behind: the next one is as it would have been
     assert program(native_th.reason(facts)) == program(python_th.reason(facts))
     assert native_th._compiled
+
+
+def test_threads_reasoning_on_one_theory_share_its_compiled_grounder():
+    """The service's workers call one theory's ``reason`` at once; the compiled grounder keeps
+    its cycle's state, so calls take turns (a fact read by Python in the middle of one, where
+    the interpreter may switch threads, must not let another in)."""
+    import threading
+
+    th = parse_theory_text(pouring_theory(), "t.dfl")
+    ref = parse_theory_text(pouring_theory(), "t.dfl")
+    ref.native_grounding = False
+    rng = random.Random(9)
+    # new spellings every cycle, so every fact is read by Python (no cache hit)
+    cycles = [
+        [f.replace(",", "," + " " * (k % 7 + 1)) for f in pouring_facts(rng)] for k in range(120)
+    ]
+    want = [program(ref.reason(c)) for c in cycles]
+    got: dict[int, dict] = {}
+    errors: list[BaseException] = []
+
+    def work(ks):
+        try:
+            for k in ks:
+                got[k] = program(th.reason(cycles[k]))
+        except BaseException as e:  # noqa: BLE001 (reported below)
+            errors.append(e)
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=work, args=(range(i, 120, 4),)) for i in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert not errors, errors
+    assert [got[k] for k in range(120)] == want
