@@ -96,6 +96,9 @@ pub struct Index {
 
 #[derive(Default)]
 pub struct Store {
+    /// a number no other store of the process has (a grounder's translation of its constants
+    /// is valid for one store)
+    pub uid: u64,
     intake: Intake,
     /// signed predicate name -> (arity, number), as the grounder numbers them
     pids: TextMap<Box<[u8]>, Vec<(usize, u32)>>,
@@ -110,6 +113,8 @@ pub struct Store {
     seq: u64,
     /// the loose facts, in order
     pub loose: Bucket,
+    /// how often the loose facts changed (what a cache of the loose goals is valid for)
+    pub loose_changes: u64,
     /// per predicate number (a vector by number), and the numbers in the order first taken
     pub by_pid: Vec<Option<Bucket>>,
     pub pid_order: Vec<u32>,
@@ -121,7 +126,11 @@ pub struct Store {
 
 impl Store {
     pub fn new() -> Store {
-        Store::default()
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        Store {
+            uid: NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            ..Store::default()
+        }
     }
 
     /// Number a predicate (signed name, arity) as the grounder does.
@@ -256,6 +265,7 @@ impl Store {
         let pid = p.pid;
         if pid == LOOSE {
             self.loose.push(seq, s);
+            self.loose_changes += 1;
             return s;
         }
         let k = pid as usize;
@@ -284,6 +294,7 @@ impl Store {
         self.canon.remove(&text[..]);
         if pid == LOOSE {
             self.loose.remove(seq);
+            self.loose_changes += 1;
         } else {
             self.by_pid[pid as usize]
                 .as_mut()
@@ -384,6 +395,8 @@ impl Store {
         let const_text = std::mem::take(&mut self.const_text);
         let pids = std::mem::take(&mut self.pids);
         *self = Store {
+            uid: self.uid,
+            loose_changes: self.loose_changes + 1,
             consts,
             const_text,
             pids,
