@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.limits.combine import Bounds
+from controller.limits.combine import Bounds, resolve_hard, soften
 
 
 class JointBounds:
@@ -54,20 +54,5 @@ class JointBounds:
             p_hi[self._no_hi] = np.inf
         lo = np.maximum(self._v_lo, p_lo, out=p_lo)
         hi = np.minimum(self._v_hi, p_hi, out=p_hi)
-        bad = lo > hi
-        if bad.any():  # a joint beyond its position limit: onto the reachable end
-            mid = np.where(np.abs(lo) < np.abs(hi), lo, hi)
-            lo = np.where(bad, mid, lo)
-            hi = np.where(bad, mid, hi)
-        s_lo = qdot_prev - self._step
-        s_hi = qdot_prev + self._step
-        new_lo = np.maximum(lo, s_lo)
-        new_hi = np.minimum(hi, s_hi)
-        empty = new_lo > new_hi
-        if empty.any():  # the soft interval beyond the hard one: the hard end nearest it
-            above, below = empty & (s_lo > hi), empty & (s_hi < lo)
-            new_lo = np.where(above, hi, new_lo)
-            new_hi = np.where(above, hi, new_hi)
-            new_lo = np.where(below, lo, new_lo)
-            new_hi = np.where(below, lo, new_hi)
-        return new_lo, new_hi
+        lo, hi = resolve_hard(lo, hi)
+        return soften(lo, hi, qdot_prev - self._step, qdot_prev + self._step)
