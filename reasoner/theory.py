@@ -19,7 +19,7 @@ from operator import itemgetter
 
 from . import native
 from .demand import DemandGrounder
-from .engine import Options
+from .engine import Conclusions, Options
 from .factstore import FactStore
 from .grounding import Grounder
 from .interning import LiteralTable
@@ -490,18 +490,10 @@ class Theory:
             sup = list(sup) + self._template_sup(heads, n_static, n_fact_end, inst_origin)
         concl = native.infer(extra.first_id + len(extra.texts), heads, kinds, bodies, sup, options)
         t2 = time.perf_counter()
-        return Result(
-            self,
-            concl,
-            options,
-            n_static,
-            n_fact_end,
-            inst_origin,
-            {"parse_ms": self.parse_ms, "ground_ms": (t1 - t0) * 1e3, "infer_ms": (t2 - t1) * 1e3},
-            extra.ids,
-            extra.texts,
-            fact_places=fact_places,
-        )
+        return self._result(
+            concl, options, n_static, n_fact_end, inst_origin, (t0, t1, t2), extra.ids,
+            extra.texts, fact_places,
+        )  # fmt: skip
 
     def _result_of(
         self,
@@ -531,18 +523,32 @@ class Theory:
             t1 = time.perf_counter()
             concl = native.infer(first + len(extra_texts), heads, kinds, bodies, sup, options)
             t2 = time.perf_counter()
+        # the new literals' ids (None): made from their texts when first asked for
+        return self._result(
+            concl, options, n_static, n_fact_end, inst_origin, (t0, t1, t2), None, extra_texts,
+            fact_places,
+        )  # fmt: skip
+
+    def _result(
+        self,
+        concl: Conclusions,
+        options: Options,
+        n_static: int,
+        n_fact_end: int,
+        inst_origin: list[int],
+        times: tuple[float, float, float],
+        extra_ids: dict | None,
+        extra_texts: list[str],
+        fact_places: Callable[[], list[int]] | None,
+    ) -> Result:
+        """A cycle's :class:`Result` with its timings (start, grounded, inferred)."""
+        t0, t1, t2 = times
+        stats = {"parse_ms": self.parse_ms, "ground_ms": (t1 - t0) * 1e3}
+        stats["infer_ms"] = (t2 - t1) * 1e3
         return Result(
-            self,
-            concl,
-            options,
-            n_static,
-            n_fact_end,
-            inst_origin,
-            {"parse_ms": self.parse_ms, "ground_ms": (t1 - t0) * 1e3, "infer_ms": (t2 - t1) * 1e3},
-            None,  # the new literals' ids: made from their texts when first asked for
-            extra_texts,
-            fact_places=fact_places,
-        )
+            self, concl, options, n_static, n_fact_end, inst_origin, stats, extra_ids,
+            extra_texts, fact_places=fact_places,
+        )  # fmt: skip
 
     def _template_sup(self, heads, n_static, n_fact_end, inst_origin) -> list[tuple[int, int]]:
         """Superiority between instances (and ground rules) whose heads are complementary."""

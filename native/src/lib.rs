@@ -55,13 +55,7 @@ fn infer<'py>(
             "literal ids come in pairs",
         ));
     }
-    let n_rules = heads.len() as u32;
-    let too_big = heads.iter().any(|&h| h as usize >= n_lits)
-        || bodies.iter().flatten().any(|&a| a as usize >= n_lits)
-        || sup_pairs
-            .iter()
-            .any(|&(w, lo)| w >= n_rules || lo >= n_rules);
-    if too_big {
+    if !ids_in_range(n_lits, &heads, &bodies, &sup_pairs) {
         return Err(pyo3::exceptions::PyValueError::new_err(
             "an id out of range",
         ));
@@ -81,6 +75,27 @@ fn infer<'py>(
         wf: well_founded,
     };
     let c = py.allow_threads(|| engine::infer(&g, v));
+    Ok(conclusions_py(py, c)?.unbind())
+}
+
+/// Every literal id of the rules below ``n_lits`` and every superiority pair's rules present.
+pub(crate) fn ids_in_range(
+    n_lits: usize,
+    heads: &[u32],
+    bodies: &[Vec<u32>],
+    sup_pairs: &[(u32, u32)],
+) -> bool {
+    let n_rules = heads.len() as u32;
+    heads.iter().all(|&h| (h as usize) < n_lits)
+        && bodies.iter().flatten().all(|&a| (a as usize) < n_lits)
+        && sup_pairs.iter().all(|&(w, lo)| w < n_rules && lo < n_rules)
+}
+
+/// The engine's answer as Python's ``(D, d, S, unfounded, stamp, dstamp, rounds)``.
+pub(crate) fn conclusions_py<'py>(
+    py: Python<'py>,
+    c: engine::Conclusions,
+) -> PyResult<Bound<'py, PyAny>> {
     let out = (
         PyBytes::new(py, &c.big_d),
         PyBytes::new(py, &c.d),
@@ -90,7 +105,7 @@ fn infer<'py>(
         c.dstamp,
         c.rounds,
     );
-    Ok(out.into_pyobject(py)?.into_any().unbind())
+    Ok(out.into_pyobject(py)?.into_any())
 }
 
 /// A theory read by the bulk path (`bulk_load`), then reasoned on once and written as JSON.

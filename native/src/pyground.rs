@@ -11,7 +11,7 @@ use std::hash::Hasher;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyList, PyString, PyTuple};
+use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
 use crate::ground::{self, Consts, Facts, Key, Shown, TLit, Template, Term, H, NONE};
 use crate::store::Store;
@@ -298,11 +298,9 @@ impl PyGrounder {
         let mut all_sup = Vec::with_capacity(self.g_sup.len() + sup.len());
         all_sup.extend_from_slice(&self.g_sup);
         all_sup.extend_from_slice(sup);
-        let n_rules = all_heads.len() as u32;
-        let bad_id = all_heads.iter().any(|&h| h as usize >= n_lits)
-            || all_bodies.iter().flatten().any(|&a| a as usize >= n_lits)
-            || all_sup.iter().any(|&(w, lo)| w >= n_rules || lo >= n_rules);
-        if bad_id || !n_lits.is_multiple_of(2) {
+        if !crate::ids_in_range(n_lits, &all_heads, &all_bodies, &all_sup)
+            || !n_lits.is_multiple_of(2)
+        {
             return Err(bad("an id out of range"));
         }
         let g = crate::engine::Ground {
@@ -320,17 +318,7 @@ impl PyGrounder {
             wf: v.2,
         };
         let c = crate::engine::infer(&g, variant);
-        let out = (
-            PyBytes::new(py, &c.big_d),
-            PyBytes::new(py, &c.d),
-            PyBytes::new(py, &c.s),
-            PyBytes::new(py, &c.unfounded),
-            c.stamp,
-            c.dstamp,
-            c.rounds,
-        )
-            .into_pyobject(py)?
-            .into_any();
+        let out = crate::conclusions_py(py, c)?;
         let secs = t0.elapsed().as_secs_f64().into_pyobject(py)?.into_any();
         Ok([out, secs])
     }
