@@ -10,7 +10,10 @@ the way ``protocol.channels`` says every service reads the bus):
   flood of queries never stalls Zenoh's receive path or the control loop;
 - one decision thread for the control loop (see *Facts policy*);
 - the file watcher thread (``reasoner.watch``) that parses changed files off the hot path;
-- the main thread publishes theory events and waits for SIGTERM/SIGINT.
+- the main thread publishes theory events and waits for SIGTERM/SIGINT; after the start's load
+  and after each event that changed what is served it settles the heap (``reasoner.heap``: the
+  theories frozen out of the cyclic GC, whose full walks of a large library paused decisions for
+  a second).
 
 Facts policy (facts arriving faster than inference): **latest wins, per robot**. Facts of each
 robot go into one slot; a newer ``Facts`` for a robot whose slot is still waiting replaces it,
@@ -53,6 +56,7 @@ from protocol import (
     try_decode,
 )
 from protocol.keys import BadName, check_name
+from reasoner.heap import settle
 from reasoner.library import Library
 from reasoner.service_handlers import Handlers, error_decision, error_reply
 
@@ -65,6 +69,8 @@ MAX_ROBOTS = 1024
 #: facts slots, the work queue, or a ``busy`` answer), so this never fills; a full one would
 #: block Zenoh's receiving thread rather than drop anything.
 INTAKE_FIFO = 256
+#: Theory events after which what is served changed, so the heap is settled again.
+CHANGED = frozenset({"loaded", "swapped", "unloaded"})
 
 
 @dataclass
@@ -189,6 +195,7 @@ class ReasonerService:
     def start(self) -> None:
         """Load the library, declare queryables, subscribers and the token, start the threads."""
         outcomes = self.library.load_all()
+        settle()  # the loaded library out of the cyclic GC's full walks (reasoner/heap.py)
         good = [o.name for o in outcomes if o.ok]
         bad = [o.name for o in outcomes if not o.ok]
         log.info(
@@ -232,6 +239,8 @@ class ReasonerService:
             except queue.Empty:
                 continue
             self._publish_event(ev)
+            if ev.kind in CHANGED and self.events.empty():
+                settle()  # a swapped theory's leftovers collected, the new one frozen
         self._drain_events()
 
     def close(self) -> None:
