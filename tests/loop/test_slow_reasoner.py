@@ -5,7 +5,10 @@ a cycle, machine-dependent), realtime, goal 10, seed 4. Before, the robot acted 
 decisions and put 126 of 140 particles on the table; then (decisions too old were never acted
 on) it poured nothing until the time budget. Now each old decision moves the cup half a step
 (0.1 rad or 5 mm) and the robot holds until the next: the task ends, slower, with no more
-spilled than a normal run of the same seed (run here too, the same way).
+spilled than a normal run of the same seed (run here too, the same way). The reasoner settles
+its heap after loading (``reasoner.heap``): before, Python's full collections over the five
+40,000-rule theories paused it for a second every ~20 cycles, and the controller, taking that
+for a silent reasoner, turned the cup back upright each time (nothing poured in 400 s).
 """
 
 from __future__ import annotations
