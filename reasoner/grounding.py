@@ -8,7 +8,8 @@ instance is kept for every binding of its body into M.
 
 Semi-naive evaluation: each round joins only the atoms new in the previous round (the delta) with
 the whole model, once per body position the delta atom can take. The join plan for (template,
-delta position) is fixed when the theory is loaded: the delta literal first, then greedily the
+delta position) is fixed by the theory (and generated at its first Python grounding, since the
+compiled core grounds without it): the delta literal first, then greedily the
 literal with the most bound arguments, each looked up through a hash index on exactly its bound
 argument positions (or a membership test when all are bound). Each plan is compiled to a small
 Python function of nested loops (generated source, so the per-tuple work is plain local-variable
@@ -19,6 +20,7 @@ the size of the output, never quadratic in the number of facts.
 from __future__ import annotations
 
 import functools
+import threading
 import types
 from operator import itemgetter
 
@@ -107,8 +109,11 @@ class Grounder:
                 if both_signs:
                     name, arity = lit.signature
                     self.pid((name[1:] if lit.neg else "-" + name, arity))
-        for ti, t in enumerate(templates):
-            self._compile(ti, t, build_as[ti] if build_as else None)
+        #: templates whose builder and join plans are not generated yet (:meth:`compile`)
+        self._uncompiled: list[tuple[int, RuleRecord, RuleRecord | None]] | None = [
+            (ti, t, build_as[ti] if build_as else None) for ti, t in enumerate(templates)
+        ]
+        self._compile_lock = threading.Lock()
         # ground rules read as Horn clauses
         self.static_heads: list[tuple[int, tuple]] = []
         self.waiting: dict[tuple[int, tuple], list[int]] = {}
@@ -143,6 +148,24 @@ class Grounder:
         return (self.pid(lit.signature), lit.args)
 
     # -- compilation ---------------------------------------------------------------------------
+
+    def compile(self) -> None:
+        """Generate and compile every template's builder and join plans, once (the first
+        :meth:`ground_model` does it if nothing did before).
+
+        Deferred from construction because it is most of a load (Python's ``compile`` for each
+        template: 7 of 9.6 s for a 40,000-rule theory) and the compiled core grounds without
+        it: the predicate numbers and ground rules, all it reads, are made in ``__init__``.
+        """
+        if self._uncompiled is None:
+            return
+        with self._compile_lock:  # the service's threads may ground one theory at once
+            pending = self._uncompiled
+            if pending is None:
+                return
+            for ti, t, shown in pending:
+                self._compile(ti, t, shown)
+            self._uncompiled = None
 
     def _compile(self, ti: int, t: RuleRecord, shown: RuleRecord | None = None) -> None:
         var_slot: dict[str, int] = {}
@@ -290,6 +313,8 @@ class Grounder:
         of a magic predicate takes the facts whose arguments at those positions are its own.
         Without, every fact is taken.
         """
+        if self._uncompiled is not None:
+            self.compile()
         if self._specs is None:  # index specs are final once every plan is compiled
             self._specs = [
                 tuple((pos, itemgetter(*pos)) for pos in sorted(sp)) for sp in self.specs

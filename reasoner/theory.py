@@ -214,6 +214,8 @@ class Theory:
         self.grounder = (
             Grounder(templates, self._static_rules, both_signs=True) if templates else None
         )
+        if self.grounder is not None and not native.available():
+            self.grounder.compile()  # no compiled core: the first cycle must not pay for it
         self._demand_grounders: dict[tuple[str, ...], DemandGrounder] = {}
         #: on the native engine, ground with the compiled grounder (``kbs_native.Grounder``)
         #: where it is built; False keeps the Python one (the reference) beside the native engine

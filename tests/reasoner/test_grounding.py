@@ -67,3 +67,16 @@ def test_grounded_theory_reasons_over_instances():
     t = parse_theory_text("r: near(?a,?b) => near(?b,?a)\n", "sym.dfl")
     res = t.reason(["near(cup,bowl)"], Options())
     assert res.tags("near(bowl,cup)") == {"-D", "+d"}
+
+
+def test_plans_are_generated_at_the_first_grounding_not_at_construction():
+    src = "r: p(?x, ?y), q(?y) => s(?x)\nt: s(?x), -q(?x) => u(?x)\n"
+    lazy = grounder(src)
+    assert lazy.builders == [] and all(not t for t in lazy.triggers)  # nothing compiled yet
+    eager = grounder(src)
+    eager.compile()
+    eager.compile()  # once: a second call changes nothing
+    assert len(eager.builders) == 2
+    facts = ("p(a,b)", "q(b)", "-q(a)", "p(c,d)")
+    assert lazy.ground(atoms(lazy, *facts)) == eager.ground(atoms(eager, *facts))
+    assert len(lazy.builders) == 2
