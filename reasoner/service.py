@@ -59,6 +59,7 @@ from protocol.keys import BadName, check_name
 from reasoner.heap import settle
 from reasoner.library import Library
 from reasoner.service_handlers import Handlers, error_decision, error_reply
+from reasoner.theory import gc_paused
 
 log = logging.getLogger("kbs.reasoner.service")
 
@@ -194,7 +195,8 @@ class ReasonerService:
 
     def start(self) -> None:
         """Load the library, declare queryables, subscribers and the token, start the threads."""
-        outcomes = self.library.load_all()
+        with gc_paused():  # full collections would re-walk the theories loaded so far
+            outcomes = self.library.load_all()
         settle()  # the loaded library out of the cyclic GC's full walks (reasoner/heap.py)
         good = [o.name for o in outcomes if o.ok]
         bad = [o.name for o in outcomes if not o.ok]
