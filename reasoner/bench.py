@@ -442,6 +442,7 @@ def run_clutter(
     from reasoner import Options, load_theory
 
     theory = load_theory([Path(__file__).resolve().parents[1] / "theories" / "pour.dfl"])
+    theory.reuse = False  # what a cycle costs: a repeat is a replay's figure (``--replay``)
     opts = Options(engine=engine)
     out = []
     for n in sizes:
@@ -499,6 +500,7 @@ def run_control_cycle(cycles: int = 10000, seed: int = 7, engine: str = "auto") 
 
     opts = Options(engine=engine)
     theory = parse_theory_text(pouring_theory(), "pour_bench.dfl")
+    theory.reuse = False  # every cycle computed, even one that repeats the last (rarely here)
     rng = random.Random(seed)
     fact_sets = [pouring_facts(rng) for _ in range(cycles)]
     times = []
@@ -550,6 +552,15 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
         "(default 2 10 20 40 100)",
     )
     parser.add_argument(
+        "--replay",
+        metavar="JOURNAL",
+        help="only a journaled run's cycles (kbs up --journal) through the service's decision "
+        "path, reusing repeated cycles and not; with --theory",
+    )
+    parser.add_argument(
+        "--theory", nargs="+", metavar="FILE", help="the theory files the journaled run served"
+    )
+    parser.add_argument(
         "--engine",
         choices=("auto", "python", "native"),
         default="auto",
@@ -559,6 +570,14 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_bench(args: argparse.Namespace) -> dict:
     """Run the families and the control cycle; print a table; return every figure."""
+    if getattr(args, "replay", None):
+        from reasoner.bench_replay import print_replay, run_replay
+
+        if not args.theory:
+            raise SystemExit("kbs bench reasoner: --replay needs --theory FILE ...")
+        figures = run_replay(Path(args.replay), [Path(t) for t in args.theory], args.engine)
+        print_replay(figures)
+        return {"replay": figures}
     if args.clutter is not None:
         rows = run_clutter(tuple(args.clutter) or (2, 10, 20, 40, 100), engine=args.engine)
         print(f"{'objects':>7} {'facts':>7} {'whole p50':>10} {'p99':>8} {'rules':>6}  "

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from . import engine
 from .engine import MINUS, PLUS, Options
@@ -69,6 +69,11 @@ class Result:
     _fact_pos: list[int] | None = field(default=None, repr=False)
     _used: list[int] | None = field(default=None, repr=False)
     _texts: list[str] | None = field(default=None, repr=False)
+    #: the conclusions of the last ``Theory.reason`` call, given again for the same facts
+    reused: bool = False
+    #: literal -> its explanation, made when first asked for (shared with ``again``'s copies;
+    #: an explanation is read, never changed)
+    _explained: dict = field(default_factory=dict, repr=False)
 
     @property
     def texts(self) -> list[str]:
@@ -187,9 +192,15 @@ class Result:
             fh.write((", " if k else "") + json.dumps(key) + ": " + json.dumps(value))
         fh.write("}\n")
 
+    def again(self) -> Result:
+        """This result for a call that repeated its facts (``Theory.reason``): the same
+        conclusions and the caches made so far, timings of zero and ``reused`` set."""
+        timings = {"parse_ms": self.timings["parse_ms"], "ground_ms": 0.0, "infer_ms": 0.0}
+        return replace(self, timings=timings, reused=True)
+
     def stats(self) -> dict:
         n_rules = len(self.concl.heads)
-        return {
+        out = {
             "rules": self.theory.rule_count,
             "ground_rules": n_rules,
             "facts": self.n_fact_end - self.n_static,
@@ -202,6 +213,9 @@ class Result:
             "unfounded_rounds": self.concl.rounds,
             "engine": getattr(self.concl, "engine", "python"),
         }
+        if self.reused:  # the last call's conclusions again: its facts and settings repeated
+            out["reused"] = True
+        return out
 
     # -- questions -----------------------------------------------------------------------------
 
@@ -247,7 +261,11 @@ class Result:
         return self.theory.rule_info(self.inst_origin[r - self.n_fact_end])
 
     def explain(self, literal: str | Literal):
-        """Why the literal has its tags: a proof graph (``to_json``, ``to_dot``, ``to_text``)."""
-        from .explain import explain
+        """Why the literal has its tags: a proof graph (``to_json``, ``to_dot``, ``to_text``),
+        the same object for the same literal."""
+        got = self._explained.get(literal)
+        if got is None:  # made once: every result given again for the same facts shares them
+            from .explain import explain
 
-        return explain(self, literal)
+            got = self._explained[literal] = explain(self, literal)
+        return got

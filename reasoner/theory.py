@@ -227,6 +227,11 @@ class Theory:
         self._store: FactStore | None = None
         self._demand_lock = threading.Lock()
         self._fact_cache: dict[str, tuple[str, tuple]] = {}
+        #: reuse the last call's result when a call repeats its facts and settings exactly
+        #: (``reason``); False recomputes every cycle (the reference the tests compare with)
+        self.reuse = True
+        #: (settings, a copy of the facts, result) of the last call
+        self._last: tuple[tuple, list, Result] | None = None
 
     @staticmethod
     def _where(
@@ -298,9 +303,23 @@ class Theory:
         ``demand_min_facts`` distinct facts, tag only the literals those goals depend on
         (``reasoner/demand.py``): each goal's tags are the same as without, and facts no goal can
         reach are not even grounded. Below that size the whole theory is cheaper.
+
+        A call with exactly the facts (the same list, in the same order) and settings of the
+        last call gets that call's conclusions again, without grounding or inference (its
+        ``timings`` say so): the answer is a function of the theory, the facts and the settings,
+        and a 10 Hz control loop repeats its facts in most cycles (78 % of a pour's).
         """
+        facts = facts if isinstance(facts, list) else list(facts)
+        options = options or Options()
+        key = (options, goals, demand_min_facts, self.native_grounding)
+        last = self._last
+        if last is not None and self.reuse and last[0] == key and last[1] == facts:
+            return last[2].again()
         with gc_paused():
-            return self._reason(facts, options or Options(), goals, demand_min_facts)
+            result = self._reason(facts, options, goals, demand_min_facts)
+        if self.reuse:
+            self._last = (key, facts.copy(), result)
+        return result
 
     def _demand(self, goals: tuple[str, ...], counts: dict[int, int]) -> DemandGrounder:
         """The goal-directed grounder for these goals, planned again when the facts' sizes move."""
