@@ -4,8 +4,9 @@ Starts a real ``kbs reasoner`` process on a free port with the pouring theory
 (``theories/pour.dfl``, copied into a temporary folder so its file can be rewritten) and
 measures, from this process:
 
-- remote inference round trip (``kbs/reasoner/infer/pour`` get, a pouring situation's facts),
-  p50 / p99, and the same for the control loop's facts -> decision publish/subscribe round trip;
+- remote inference round trip (``kbs/reasoner/infer/pour`` get, two pouring situations' facts
+  in turn), p50 / p99, and the same for the control loop's facts -> decision publish/subscribe
+  round trip;
 - throughput with 4 concurrent clients (one session each, back-to-back queries);
 - swap-to-effect latency: from the end of a file write in the theory folder to the first
   decision that names the new version, while a controller-like client streams facts in
@@ -60,12 +61,17 @@ def _summary(ms: list[float]) -> dict[str, float]:
     }
 
 
-def _facts() -> list[str]:
-    """The facts of a pouring situation (the paper's first snapshot, theories/tests/pour.toml)."""
+def _facts() -> list[list[str]]:
+    """The facts of two pouring situations (the paper's first snapshots,
+    theories/tests/pour.toml). The benches alternate them, so that no request repeats the one
+    before: the reasoner gives a repeat the last conclusions again (``Theory.reuse``), and these
+    figures are of requests it must reason on."""
     from kbs.theory_tests import load_suite
 
     suite = load_suite(REPO / "theories" / "tests" / "pour.toml")
-    return list(suite.situations[0].facts)
+    sets = [list(s.facts) for s in suite.situations[:2]]
+    assert sets[0] != sets[1]
+    return sets
 
 
 def _log(msg: str) -> None:
@@ -73,18 +79,18 @@ def _log(msg: str) -> None:
     print(f"[bench service] {msg}", file=sys.stderr, flush=True)
 
 
-def _round_trips(session: Any, facts: list[str], n: int) -> tuple[list[float], list[float]]:
+def _round_trips(session: Any, facts: list[list[str]], n: int) -> tuple[list[float], list[float]]:
     """``n`` infer gets back to back: client round trip and server infer+ground ms."""
     from protocol import InferReply, InferRequest, decode, keys
     from protocol.session import payload_bytes
 
-    payload = InferRequest(facts=facts).encode()
+    payloads = [InferRequest(facts=f).encode() for f in facts]
     querier = session.declare_querier(keys.infer("pour"), timeout=5.0)
     rtt, server = [], []
     try:
         for i in range(n + 100):
             t0 = time.perf_counter()
-            replies = list(querier.get(payload=payload))
+            replies = list(querier.get(payload=payloads[i % 2]))
             dt = (time.perf_counter() - t0) * 1e3
             reply = decode(payload_bytes(replies[0]), InferReply)
             if i >= 100:  # warm-up
@@ -96,7 +102,7 @@ def _round_trips(session: Any, facts: list[str], n: int) -> tuple[list[float], l
     return rtt, server
 
 
-def _decision_round_trips(session: Any, facts: list[str], n: int) -> list[float]:
+def _decision_round_trips(session: Any, facts: list[list[str]], n: int) -> list[float]:
     """Facts published, decision received, ``n`` times (the control loop's lockstep cycle)."""
     from protocol import Decision, Facts, decode, keys
     from protocol.session import payload_bytes
@@ -107,7 +113,8 @@ def _decision_round_trips(session: Any, facts: list[str], n: int) -> list[float]
     out = []
     try:
         for seq in range(1, n + 101):
-            msg = Facts(robot="bench", seq=seq, t=0.0, theory="pour", facts=dict.fromkeys(facts))
+            these = dict.fromkeys(facts[seq % 2])
+            msg = Facts(robot="bench", seq=seq, t=0.0, theory="pour", facts=these)
             t0 = time.perf_counter()
             pub.put(msg.encode())
             while True:
@@ -122,12 +129,14 @@ def _decision_round_trips(session: Any, facts: list[str], n: int) -> list[float]
     return out
 
 
-def _throughput(endpoint: str, facts: list[str], clients: int, seconds: float) -> dict[str, Any]:
+def _throughput(
+    endpoint: str, facts: list[list[str]], clients: int, seconds: float
+) -> dict[str, Any]:
     """``clients`` threads with a session each, querying back to back for ``seconds``."""
     from protocol import InferRequest, keys
     from protocol.session import open_session
 
-    payload = InferRequest(facts=facts).encode()
+    payloads = [InferRequest(facts=f).encode() for f in facts]
     counts = [0] * clients
     lat: list[list[float]] = [[] for _ in range(clients)]
     start = threading.Barrier(clients + 1)
@@ -137,11 +146,13 @@ def _throughput(endpoint: str, facts: list[str], clients: int, seconds: float) -
         """One client thread: back-to-back queries until told to stop."""
         with open_session(connect=[endpoint]) as s:
             querier = s.declare_querier(keys.infer("pour"), timeout=5.0)
-            list(querier.get(payload=payload))
+            list(querier.get(payload=payloads[0]))
             start.wait()
+            i = k
             while not stop.is_set():
+                i += 1
                 t0 = time.perf_counter()
-                if list(querier.get(payload=payload)):
+                if list(querier.get(payload=payloads[i % 2])):
                     counts[k] += 1
                     lat[k].append((time.perf_counter() - t0) * 1e3)
             querier.undeclare()
@@ -165,7 +176,7 @@ def _throughput(endpoint: str, facts: list[str], clients: int, seconds: float) -
     }
 
 
-def _swap_to_effect(session: Any, folder: Path, facts: list[str], swaps: int) -> list[float]:
+def _swap_to_effect(session: Any, folder: Path, facts: list[list[str]], swaps: int) -> list[float]:
     """File write -> first decision naming a new version, while facts stream in lockstep."""
     from protocol import Decision, Facts, decode, keys
     from protocol.session import payload_bytes
@@ -182,7 +193,8 @@ def _swap_to_effect(session: Any, folder: Path, facts: list[str], swaps: int) ->
         """Publish the next facts and wait for their decision."""
         nonlocal seq
         seq += 1
-        msg = Facts(robot="swapbench", seq=seq, t=0.0, theory="pour", facts=dict.fromkeys(facts))
+        these = dict.fromkeys(facts[seq % 2])
+        msg = Facts(robot="swapbench", seq=seq, t=0.0, theory="pour", facts=these)
         pub.put(msg.encode())
         while True:
             d = decode(payload_bytes(sub.recv()), Decision)
@@ -259,7 +271,7 @@ def run_bench(args: argparse.Namespace) -> dict[str, Any]:
     figures = {
         "theory": Path(args.theory).name,
         "rules": rules,
-        "facts": len(facts),
+        "facts": len(facts[0]),
         "infer_round_trip": _summary(rtt),
         "server_reason_ms": _summary(server),
         "decision_round_trip": _summary(loop),
