@@ -65,12 +65,18 @@ def meets_target(row: dict[str, Any]) -> bool:
 
 
 def format_suite_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -> str:
-    """Markdown table of a suite: one row per variation and goal, the default scene's first."""
+    """Markdown table of a suite: one row per variation and goal, the default scene's first;
+    rows whose runs recorded robot collisions add the collision columns (not in the target)."""
+    coll = any(r.get("collisions") is not None for r in rows)
     head = (
         f"### {task}, theory `{theory}`: generalization suite\n\n"
         "| variation | robot | goal | n | abs goal error | goal error | spilled | goal reached "
-        "| ball kept | success | duration [s] | target |\n"
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
+        "| ball kept | success | duration [s] "
+        + ("| collided runs | max penetration [mm] " if coll else "")
+        + "| target |\n"
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | "
+        + ("--- | --- | " if coll else "")
+        + "--- |\n"
     )
     lines = []
     for r in rows:
@@ -83,7 +89,8 @@ def format_suite_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -
             f"| {r.get('reached_rate', 0.0) * 100:.0f} % "
             f"| {'' if kept is None else f'{kept * 100:.0f} %'} "
             f"| {r['success_rate'] * 100:.0f} % | {_f(r['duration_mean_s'])} "
-            f"| {'met' if meets_target(r) else 'missed'} |"
+            + (_collision_cells(r) if coll else "")
+            + f"| {'met' if meets_target(r) else 'missed'} |"
         )
     return head + "\n".join(lines) + "\n"
 

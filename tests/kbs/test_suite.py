@@ -158,6 +158,33 @@ def test_a_suite_table_says_which_rows_miss_the_target() -> None:
     assert format_suite_table("pour", "pour_precise", [row]).rstrip().endswith("| missed |")
 
 
+def test_a_suite_table_shows_robot_collisions_when_the_runs_recorded_them() -> None:
+    row = {
+        "variation": "small pot",
+        "robot": "pr2",
+        "goal": 40.0,
+        "n": 3,
+        "abs_goal_error_mean": 0.3,
+        "goal_error_mean": 0.3,
+        "goal_error_std": 0.5,
+        "spilled_mean": 0.3,
+        "spilled_std": 0.5,
+        "reached_rate": 1.0,
+        "ball_kept_rate": 1.0,
+        "success_rate": 1.0,
+        "duration_mean_s": 60.0,
+    }
+    plain = format_suite_table("drain", "drain_precise", [row])
+    assert "collided runs" not in plain
+    touched = {**row, "collided_runs": 3, "collisions": 2334.0, "max_penetration_mm": 16.04}
+    text = format_suite_table("drain", "drain_precise", [row, touched])
+    head, rule, first, second = text.strip().splitlines()[-4:]
+    assert "| collided runs | max penetration [mm] | target |" in head
+    assert rule.count("---") == first.count("|") - 1 == second.count("|") - 1
+    assert "| 3 / 3 (2334 periods) | 16.0 | met |" in second
+    assert first.endswith("|  |  | met |")
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 @pytest.mark.parametrize("task", ["pour", "drain"])
