@@ -33,6 +33,7 @@ if [ ! -f "$WORK/spindle.jar" ]; then
   printf "Main-Class: spindle.ReasonerMain\n" > "$WORK/manifest.txt"
   jar cfm "$WORK/spindle.jar" "$WORK/manifest.txt" -C "$WORK/classes" .
 fi
+cd "$WORK"  # SPINdle writes a log/ folder where it runs
 java -jar "$WORK/spindle.jar" --version | grep -i version || true
 run() { # label file command...
   local label=$1 f=$2
