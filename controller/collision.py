@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from robots import RobotSpec
+from robots import RobotSpec, grip
 
 GROUPS = ("right_arm", "left_arm", "body", "held", "statics", "containers")
 #: Groups whose shapes move with the robot (the ``a`` side of a pair).
@@ -178,6 +178,8 @@ class CollisionScene:
         self.influence, self.max_pairs = float(influence), int(max_pairs)
         base, m0 = _robot_spec(spec)
         s = base.copy()
+        # the fingers as open as the sim's scene has them (the drain pot's walls: closed on them)
+        grip.apply_openings(s, scene.get("params", {}).get("grip_opening"))
         # The robot alone: where the tool frames are at q0 (held objects hang on them).
         d0 = mujoco.MjData(m0)
         self._qadr0 = [int(m0.jnt_qposadr[m0.joint(j).id]) for j in spec.controlled_joints]

@@ -2,8 +2,9 @@
 one larger, higher-friction ball, above a destination pot on a table.
 
 The pot is a rigid child of the right tool frame; the left gripper starts on the pot's other end
-wall (keeping it there is the controller's second task, eq. 3). The pot's x axis points forward,
-its y axis from the right hand to the left hand. The destination stands at the world origin; the
+wall (keeping it there is the controller's second task, eq. 3); both grippers close onto the
+walls (``robots/grip.py``). The pot's x axis points forward, its y axis from the right hand to
+the left hand. The destination stands at the world origin; the
 pot starts ``start_distance`` (seeded) away on either side along y.
 """
 
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from robots import RobotSpec
+from robots import RobotSpec, grip
 from sim.config import DrainConfig, PhysicsConfig
 from sim.containers import Container, add_container
 from sim.scenes import common
@@ -52,6 +53,14 @@ def build(robot: RobotSpec, cfg: DrainConfig, physics: PhysicsConfig) -> World:
     q0 = common.place_base(robot, q_arm, base_xy)
 
     spec = common.robot_mjspec(robot, physics)
+    # both hands close onto the end walls they hold (the URDF's fingers are frozen open for the
+    # pouring cups: on a short pot the two hands' open fingers would overlap)
+    grip_opening = {}
+    for frame in (tool, robot.tool_frames["left"]):
+        gripper = frame.removesuffix("_tool_frame")
+        if spec.body(f"{gripper}_l_finger_link") is not None:
+            grip_opening[gripper] = grip.angle_for_wall(t)
+    grip.apply_openings(spec, grip_opening)
     common.add_table(spec, "table", (0.0, 0.0), (0.4, 1.4), table_top)
     holder = spec.body(tool).add_body()
     holder.name = pot.body
@@ -96,6 +105,8 @@ def build(robot: RobotSpec, cfg: DrainConfig, physics: PhysicsConfig) -> World:
             "start_distance": dist,
             "table": {"center": [0.0, 0.0], "half": [0.4, 1.4], "top": table_top},
             "grasp": {"right": [0.0, -grip_y, grasp_z], "left": [0.0, grip_y, grasp_z]},
+            # finger opening (rad) per gripper, which the controller's collision model copies
+            "grip_opening": grip_opening,
         },
         table_top=table_top,
     )
