@@ -200,6 +200,11 @@ class DrainConfig:
     #: the PR2's torso lift at the start (m): at the other scenes' 0.1 its shoulders hang 1.2 cm
     #: over the table's board, at 0.25 they clear it by 5.5 cm and the upper arms the bowl by 5
     torso: float = bounded(0.25, 0.0, 0.31, unit="m")
+    #: the grippers' fingers: ``open`` as the URDF freezes them (8 cm, as every draining table
+    #: ran), or closed onto the end ``wall`` they hold (``robots/grip.py``; on a pot under ~19 cm
+    #: long the two hands' open fingers overlap). Not the default yet: with it the wide and small
+    #: pots spill more (BENCHMARKS.md "Generalization suites")
+    grip: str = choice("open", "open", "wall")
     goal: int = bounded(70, 1, 400)
 
 

@@ -2,10 +2,10 @@
 one larger, higher-friction ball, above a destination pot on a table.
 
 The pot is a rigid child of the right tool frame; the left gripper starts on the pot's other end
-wall (keeping it there is the controller's second task, eq. 3); both grippers close onto the
-walls (``robots/grip.py``). The pot's x axis points forward, its y axis from the right hand to
-the left hand. The destination stands at the world origin; the
-pot starts ``start_distance`` (seeded) away on either side along y.
+wall (keeping it there is the controller's second task, eq. 3); with ``grip = "wall"`` both
+grippers close onto the walls (``robots/grip.py``). The pot's x axis points forward, its y axis
+from the right hand to the left hand. The destination stands at the world origin; the pot
+starts ``start_distance`` (seeded) away on either side along y.
 """
 
 from __future__ import annotations
@@ -53,10 +53,10 @@ def build(robot: RobotSpec, cfg: DrainConfig, physics: PhysicsConfig) -> World:
     q0 = common.place_base(robot, q_arm, base_xy)
 
     spec = common.robot_mjspec(robot, physics)
-    # both hands close onto the end walls they hold (the URDF's fingers are frozen open for the
-    # pouring cups: on a short pot the two hands' open fingers would overlap)
+    # with grip = "wall" both hands close onto the end walls they hold (the URDF's fingers are
+    # frozen open for the pouring cups: on a short pot the two hands' open fingers overlap)
     grip_opening = {}
-    for frame in (tool, robot.tool_frames["left"]):
+    for frame in (tool, robot.tool_frames["left"]) if cfg.grip == "wall" else ():
         gripper = frame.removesuffix("_tool_frame")
         if spec.body(f"{gripper}_l_finger_link") is not None:
             grip_opening[gripper] = grip.angle_for_wall(t)

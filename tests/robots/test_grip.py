@@ -72,7 +72,8 @@ def test_the_drain_hands_close_on_the_walls_and_the_controller_sees_the_same_fin
     from sim.scenes import build_scene, default_config
     from sim.service import scene_description
 
-    world = build_scene("drain", "pr2", default_config("drain", seed=301, pot_inner=inner))
+    cfg = default_config("drain", seed=301, pot_inner=inner, grip="wall")
+    world = build_scene("drain", "pr2", cfg)
     for _ in range(3):
         world.advance(0.02)
     assert [c for c in world.contacts() if "gripper" in str(c)] == []
@@ -92,3 +93,16 @@ def test_the_drain_hands_close_on_the_walls_and_the_controller_sees_the_same_fin
     assert len(ctl_f) == 8 and set(ctl_f) <= set(sim_f)
     for body, p in ctl_f.items():
         np.testing.assert_allclose(p, sim_f[body], atol=1e-6)
+
+
+def test_by_default_the_drain_fingers_stay_as_the_urdf_froze_them():
+    """``grip = "open"`` (the default, as every draining table ran): no opening published, and
+    on the small pot the two hands' open fingers overlap, as the contacts report."""
+    from sim.scenes import build_scene, default_config
+    from sim.service import scene_description
+
+    cfg = default_config("drain", seed=301, pot_inner=(0.05, 0.07, 0.06))
+    world = build_scene("drain", "pr2", cfg)
+    world.advance(0.02)
+    assert scene_description(world)["params"]["grip_opening"] == {}
+    assert any("finger" in str(c) for c in world.contacts())
