@@ -23,24 +23,12 @@ pub const MAX_ARITY: usize = 16;
 #[derive(Default, Clone, Copy)]
 pub struct KeyHasher(u64);
 
-const SEED: u64 = 0x51_7c_c1_b7_27_22_0a_95;
+const SEED: u64 = crate::intern::FX_K;
 
 impl Hasher for KeyHasher {
     #[inline]
     fn write(&mut self, bytes: &[u8]) {
-        let mut h = self.0;
-        let mut c = bytes.chunks_exact(8);
-        for w in &mut c {
-            let v = u64::from_le_bytes(w.try_into().expect("8 bytes"));
-            h = (h.rotate_left(5) ^ v).wrapping_mul(SEED);
-        }
-        let r = c.remainder();
-        if !r.is_empty() {
-            let mut buf = [0u8; 8];
-            buf[..r.len()].copy_from_slice(r);
-            h = (h.rotate_left(5) ^ u64::from_le_bytes(buf)).wrapping_mul(SEED);
-        }
-        self.0 = h;
+        self.0 = crate::intern::mix_words(self.0, bytes);
     }
 
     #[inline]

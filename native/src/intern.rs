@@ -4,23 +4,32 @@
 //! in one byte arena; the hash table holds 32-bit hashes and pair numbers, no per-literal
 //! allocation (~30 bytes a pair).
 
-/// A 64-bit hash of a byte string (FxHash-style, 8 bytes a step): speed over strength, the
-/// texts are the user's own theory.
+/// FxHash's multiplier, shared with `ground.rs`'s key hasher.
+pub(crate) const FX_K: u64 = 0x517c_c1b7_2722_0a95;
+
+/// FxHash's step over a byte string from state `h`, 8 bytes (little-endian) a step, the tail
+/// zero-padded: the mixing both this file's `hash` and `ground.rs`'s `KeyHasher` use.
 #[inline]
-pub fn hash(bytes: &[u8]) -> u64 {
-    const K: u64 = 0x517c_c1b7_2722_0a95;
-    let mut h: u64 = bytes.len() as u64;
+pub(crate) fn mix_words(mut h: u64, bytes: &[u8]) -> u64 {
     let mut chunks = bytes.chunks_exact(8);
     for c in &mut chunks {
         let w = u64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]);
-        h = (h.rotate_left(5) ^ w).wrapping_mul(K);
+        h = (h.rotate_left(5) ^ w).wrapping_mul(FX_K);
     }
     let rest = chunks.remainder();
     if !rest.is_empty() {
         let mut buf = [0u8; 8];
         buf[..rest.len()].copy_from_slice(rest);
-        h = (h.rotate_left(5) ^ u64::from_le_bytes(buf)).wrapping_mul(K);
+        h = (h.rotate_left(5) ^ u64::from_le_bytes(buf)).wrapping_mul(FX_K);
     }
+    h
+}
+
+/// A 64-bit hash of a byte string (FxHash-style, 8 bytes a step): speed over strength, the
+/// texts are the user's own theory.
+#[inline]
+pub fn hash(bytes: &[u8]) -> u64 {
+    let mut h = mix_words(bytes.len() as u64, bytes);
     // murmur3's finalizer: every input bit reaches the low bits the table indexes by (names
     // like `a1234567` differ in their last bytes, which a product alone leaves in the high bits)
     h ^= h >> 33;
