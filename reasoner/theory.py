@@ -46,6 +46,10 @@ from .syntax import (
 #: distinct facts from which a goal-directed ``reason`` grounds only what the goals need: below it
 #: the magic program's own joins cost more than the rules they save (a pouring cycle has ~40)
 DEMAND_MIN_FACTS = 200
+#: the most facts for which ``reason`` looks for a repeat of the last call: comparing and keeping
+#: the list costs ~35 ns a fact (1.4 ms at 40,000 on a changed cycle), and a cluttered scene's
+#: large lists go to the fact store, which already takes only what changed
+REUSE_MAX_FACTS = 2000
 
 
 @contextmanager
@@ -304,21 +308,22 @@ class Theory:
         (``reasoner/demand.py``): each goal's tags are the same as without, and facts no goal can
         reach are not even grounded. Below that size the whole theory is cheaper.
 
-        A call with exactly the facts (the same list, in the same order) and settings of the
-        last call gets that call's conclusions again, without grounding or inference (its
-        ``timings`` say so): the answer is a function of the theory, the facts and the settings,
-        and a 10 Hz control loop repeats its facts in most cycles (78 % of a pour's).
+        A call with exactly the facts (the same list, in the same order, at most
+        ``REUSE_MAX_FACTS`` of them) and settings of the last call gets that call's conclusions
+        again, without grounding or inference (its ``timings`` say so): the answer is a function
+        of the theory, the facts and the settings, and a 10 Hz control loop repeats its facts in
+        most cycles (78 % of a pour's).
         """
         facts = facts if isinstance(facts, list) else list(facts)
         options = options or Options()
+        reuse = self.reuse and len(facts) <= REUSE_MAX_FACTS
         key = (options, goals, demand_min_facts, self.native_grounding)
         last = self._last
-        if last is not None and self.reuse and last[0] == key and last[1] == facts:
+        if reuse and last is not None and last[0] == key and last[1] == facts:
             return last[2].again()
         with gc_paused():
             result = self._reason(facts, options, goals, demand_min_facts)
-        if self.reuse:
-            self._last = (key, facts.copy(), result)
+        self._last = (key, facts.copy(), result) if reuse else None
         return result
 
     def _demand(self, goals: tuple[str, ...], counts: dict[int, int]) -> DemandGrounder:

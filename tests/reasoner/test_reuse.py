@@ -155,3 +155,23 @@ def test_reuse_off_recomputes_every_cycle():
     facts = pouring_facts(random.Random(4))
     a, b = th.reason(facts), th.reason(facts)
     assert not b.reused and b.concl is not a.concl
+
+
+def test_a_long_list_is_not_looked_for_again():
+    """Above ``REUSE_MAX_FACTS`` facts (a cluttered scene's list goes to the fact store, which
+    takes only what changed) a repeat reasons anew, and nothing of the list is kept."""
+    from reasoner.theory import REUSE_MAX_FACTS
+
+    th = load_theory([str(ROOT / "theories" / "pour.dfl")])
+    rng = random.Random(6)
+    scene = clutter_scene(40, rng)
+    facts = clutter_facts(scene, rng)
+    assert len(facts) > REUSE_MAX_FACTS
+    kw = {"goals": ("P_", "Q_"), "demand_min_facts": 0}
+    first = th.reason(facts, **kw)
+    again = th.reason(list(facts), **kw)
+    assert not again.reused and th._last is None
+    assert program(again) == program(first)
+    small = facts[:50]
+    th.reason(small, **kw)
+    assert th.reason(list(small), **kw).reused
