@@ -68,15 +68,12 @@ def format_suite_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -
     """Markdown table of a suite: one row per variation and goal, the default scene's first;
     rows whose runs recorded robot collisions add the collision columns (not in the target)."""
     coll = any(r.get("collisions") is not None for r in rows)
+    c_head, c_rule = _collision_head(coll)
     head = (
         f"### {task}, theory `{theory}`: generalization suite\n\n"
         "| variation | robot | goal | n | abs goal error | goal error | spilled | goal reached "
-        "| ball kept | success | duration [s] "
-        + ("| collided runs | max penetration [mm] " if coll else "")
-        + "| target |\n"
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | "
-        + ("--- | --- | " if coll else "")
-        + "--- |\n"
+        f"| ball kept | success | duration [s] {c_head}| target |\n"
+        f"| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | {c_rule}--- |\n"
     )
     lines = []
     for r in rows:
@@ -93,6 +90,11 @@ def format_suite_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -
             + f"| {'met' if meets_target(r) else 'missed'} |"
         )
     return head + "\n".join(lines) + "\n"
+
+
+def _collision_head(coll: bool) -> tuple[str, str]:
+    """The collision columns' header cells and rule cells (nothing when no run recorded them)."""
+    return ("| collided runs | max penetration [mm] ", "--- | --- | ") if coll else ("", "")
 
 
 def _collision_cells(r: dict[str, Any]) -> str:
@@ -112,14 +114,12 @@ def format_table(task: str, theory: str, rows: Sequence[dict[str, Any]]) -> str:
     if rows and "variation" in rows[0]:
         return format_suite_table(task, theory, rows)
     coll = any(r.get("collisions") is not None for r in rows)
+    c_head, c_rule = _collision_head(coll)
     head = (
         f"### {task}, theory `{theory}`\n\n"
         "| goal | friction | n | goal error (ours) | spilled (ours) | success | duration [s] "
-        + ("| collided runs | max penetration [mm] " if coll else "")
-        + "| goal error (paper) | spilled (paper) |\n"
-        "| --- | --- | --- | --- | --- | --- | --- | "
-        + ("--- | --- | " if coll else "")
-        + "--- | --- |\n"
+        f"{c_head}| goal error (paper) | spilled (paper) |\n"
+        f"| --- | --- | --- | --- | --- | --- | --- | {c_rule}--- | --- |\n"
     )
     lines = []
     for r in rows:

@@ -139,7 +139,8 @@ def test_a_bad_suite_or_a_suite_with_goals_exits_2_before_any_episode(
     assert calls == []
 
 
-def test_a_suite_table_says_which_rows_miss_the_target() -> None:
+def _suite_row(**fields) -> dict:
+    """One summary row of a suite (``kbs.evaluation.summary``'s keys), fields overridden."""
     row = {
         "variation": "narrow glass",
         "robot": "pr2",
@@ -155,25 +156,25 @@ def test_a_suite_table_says_which_rows_miss_the_target() -> None:
         "success_rate": 1.0,
         "duration_mean_s": 80.0,
     }
+    return {**row, **fields}
+
+
+def test_a_suite_table_says_which_rows_miss_the_target() -> None:
+    row = _suite_row()
     assert format_suite_table("pour", "pour_precise", [row]).rstrip().endswith("| missed |")
 
 
 def test_a_suite_table_shows_robot_collisions_when_the_runs_recorded_them() -> None:
-    row = {
-        "variation": "small pot",
-        "robot": "pr2",
-        "goal": 40.0,
-        "n": 3,
-        "abs_goal_error_mean": 0.3,
-        "goal_error_mean": 0.3,
-        "goal_error_std": 0.5,
-        "spilled_mean": 0.3,
-        "spilled_std": 0.5,
-        "reached_rate": 1.0,
-        "ball_kept_rate": 1.0,
-        "success_rate": 1.0,
-        "duration_mean_s": 60.0,
-    }
+    row = _suite_row(
+        variation="small pot",
+        n=3,
+        abs_goal_error_mean=0.3,
+        goal_error_mean=0.3,
+        spilled_mean=0.3,
+        spilled_std=0.5,
+        ball_kept_rate=1.0,
+        duration_mean_s=60.0,
+    )
     plain = format_suite_table("drain", "drain_precise", [row])
     assert "collided runs" not in plain
     touched = {**row, "collided_runs": 3, "collisions": 2334.0, "max_penetration_mm": 16.04}
