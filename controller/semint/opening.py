@@ -74,10 +74,17 @@ def opening_within(ctx: Context) -> list[Fact]:
 def corner_angle(ctx: Context) -> float:
     """Signed angle (deg, about +z) from the pouring corner's direction to the destination's.
 
-    Both directions are horizontal and start at the source's opening centre; a positive angle
-    means turning the source counter-clockwise (about +z) brings the corner to the destination.
+    Both directions are horizontal and start at the centre of the source's bottom; a positive
+    angle means turning the source counter-clockwise (about +z) brings the corner to the
+    destination. Upright, the bottom's centre is under the opening's and the angle is the same
+    from either. Tilted by t, the corner's offset along the tilt seen from the opening's centre
+    is its offset in the rim's plane times cos(t): the angle grows as 1/cos(t) towards 90
+    degrees and turns round past it (a pot pouring its last particles at 91-115 degrees read
+    140-180 degrees off, and ``rotateTowards`` spun it, tilted, until the ball fell out). From
+    the bottom the pot's depth times sin(t) adds to that offset, so the angle stays defined
+    until the corner comes over the bottom (past 120 degrees for the default pot).
     """
-    o = ctx.scene.source.opening_centre()
+    o = ctx.scene.source.bottom_centre()
     a = (lowest_rim_point(ctx) - o)[:2]
     b = (ctx.scene.destination.pos - o)[:2]
     if np.linalg.norm(a) < 1e-9 or np.linalg.norm(b) < 1e-9:

@@ -295,6 +295,36 @@ def test_corner_alignment_sign():
     assert lit == "-aligned(corner,bowl)" and abs(angle) > 3
 
 
+def test_corner_alignment_stays_defined_past_90_degrees_of_tilt():
+    # The default pot (7 cm deep) turned so that one corner points along -y, tilted about x so
+    # that this corner is the lowest, the destination 1.1 degrees off its direction, tilted on
+    # past 90 degrees as it is for its last particles. Seen from the opening's centre the
+    # corner turns round at 90 (the angle jumps to 180 and rotateTowards spun the pot, tilted);
+    # from the bottom's centre it stays where it is, and upright both read the same.
+    half = np.array([0.06, 0.09, 0.035])
+    yaw = pin.utils.rotate("z", np.arctan2(0.06, 0.09))
+    dst = bowl((0.01, -0.5, 0.06))
+
+    def angle(tilt_deg, from_opening=False):
+        src = Box("pot", np.array([0, 0, 0.3]), rot_x(np.radians(tilt_deg)) @ yaw, half)
+        if from_opening:  # the measure before, for the comparison
+            rim = src.rim(1.0, corners=True)
+            a = (rim[np.argmin(rim[:, 2])] - src.opening_centre())[:2]
+            b = (dst.pos - src.opening_centre())[:2]
+            return float(np.degrees(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b)))
+        sc = scene(source=src, dest=dst, has_edges=True)
+        ((lit, value),) = Interpreter(always=["aligned"]).step(sc).literals.items()
+        assert lit == ("-aligned(corner,bowl)" if abs(value) > 3 else "aligned(corner,bowl)")
+        return value
+
+    tilts = [60, 75, 85, 89, 91, 95, 105, 115]
+    assert [angle(t) for t in tilts] == pytest.approx([1.15] * len(tilts), abs=0.1)
+    before = [angle(t, from_opening=True) for t in tilts]
+    assert before[:4] == pytest.approx([1.15] * 4, abs=0.1)
+    assert before[4:] == pytest.approx([-178.8] * 4, abs=0.1)  # what this measure ends
+    assert angle(0.0) == pytest.approx(angle(0.0, from_opening=True), abs=1e-9)
+
+
 def test_contact_and_moves_towards():
     board = Box("board", np.array([0, 0, 0.3]), np.eye(3), np.array([0.15, 0.1, 0.01]))
     dst = bowl((0.5, 0.0, 0.06))
