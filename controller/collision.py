@@ -426,9 +426,9 @@ class CollisionScene:
         for dist, i, ft in found[: self.max_pairs]:
             ga, gb = self._pairs[i]
             p_a, p_b = ft[:3], ft[3:]
-            # Python floats: the same differences, and the 3-vector dot summed left to right as
-            # numpy's (BLAS ddot, no fused multiply-add; tests/controller/test_semint_fast.py
-            # checks that order), so the same bits as the vector expressions at a third the cost
+            # Python floats: the same differences, and the 3-vector dot summed left to right, as
+            # numpy's is with BLAS kernels without fused multiply-add (SkylakeX's rounds it
+            # otherwise; this sum is the same bits on every machine), at a third the cost
             ax, ay, az, bx, by, bz = ft.tolist()
             vx, vy, vz = ax - bx, ay - by, az - bz
             norm = math.sqrt(vx * vx + vy * vy + vz * vz)

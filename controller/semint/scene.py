@@ -76,8 +76,9 @@ class Box:
     def _height_extent(self) -> float:
         """Half the box's vertical extent: ``np.abs(R[2]) @ half`` in Python floats.
 
-        The same products summed in the same order as numpy's dot of two 3-vectors (BLAS
-        ``ddot``: left to right, no fused multiply-add), so the same bits, at a fifth of the
+        The same products summed left to right, as numpy's dot of two 3-vectors is with BLAS
+        kernels without fused multiply-add (not all: SkylakeX's rounds otherwise; the Python
+        sum is the same bits on every machine), at a fifth of the
         cost (``tests/controller/test_semint_fast.py`` checks it).
         """
         (r0, r1, r2), (h0, h1, h2) = self.R[2].tolist(), self.half.tolist()
@@ -94,8 +95,8 @@ class Box:
     def distance_to(self, point: np.ndarray) -> float:
         """Euclidean distance from a point to the box (0 inside)."""
         local = self.to_local(np.asarray(point, dtype=float)[None])[0]
-        # the norm of the 3-vector in Python floats: numpy's is the square root of a dot
-        # summed left to right (BLAS ddot), the same bits as this sum
+        # the norm of the 3-vector in Python floats: numpy's is the square root of a dot,
+        # summed left to right by most BLAS kernels; this sum is the same on every machine
         (x, y, z), (hx, hy, hz) = local.tolist(), self.half.tolist()
         ex, ey, ez = max(abs(x) - hx, 0.0), max(abs(y) - hy, 0.0), max(abs(z) - hz, 0.0)
         return math.sqrt(ex * ex + ey * ey + ez * ez)
@@ -129,8 +130,9 @@ def horizontal_distance(a: np.ndarray, b: np.ndarray) -> float:
     """``float(np.linalg.norm(a[:2] - b[:2]))`` in Python floats, for two points (3,).
 
     numpy's norm of a 2-vector is the square root of its dot with itself, summed left to right
-    (BLAS ``ddot``, no fused multiply-add): this is the same sum, so the same bits, without the
-    four numpy calls (``tests/controller/test_semint_fast.py`` checks it).
+    (BLAS ``ddot``, no fused multiply-add, with the kernels seen so far): this is the same sum,
+    the same bits on every machine, without the four numpy calls
+    (``tests/controller/test_semint_fast.py`` checks it).
     """
     (ax, ay, _), (bx, by, _) = a.tolist(), b.tolist()
     dx, dy = ax - bx, ay - by

@@ -279,8 +279,8 @@ def test_damper_rows_are_the_witness_points_jacobians_along_the_normal(pr2, star
 
 def test_close_pair_normals_are_the_vector_formula():
     """``close_pairs`` builds each normal from MuJoCo's fromto in Python floats; it must be the
-    bits of the vector expression it replaced (v = p_a - p_b, v / sqrt(v . v)), since the damper
-    rows and so every rerun of a seed depend on them."""
+    bits of the vector expression it replaced (v = p_a - p_b, v / sqrt(v . v), the dot summed
+    left to right), since the damper rows and so every rerun of a seed depend on them."""
     import math
 
     rng = np.random.default_rng(5)
@@ -288,7 +288,7 @@ def test_close_pair_normals_are_the_vector_formula():
         ft = rng.normal(scale=rng.choice([1e-3, 0.1, 1.0]), size=6)
         p_a, p_b = ft[:3], ft[3:]
         v = p_a - p_b
-        want = v / math.sqrt(v.dot(v))
+        want = v / math.sqrt((v * v).sum())  # not v.dot(v): BLAS rounds it by kernel
         ax, ay, az, bx, by, bz = ft.tolist()
         vx, vy, vz = ax - bx, ay - by, az - bz
         norm = math.sqrt(vx * vx + vy * vy + vz * vz)

@@ -37,12 +37,25 @@ def ref_contains(box: Box, points: np.ndarray) -> np.ndarray:
     return inside_xy & (z >= -box.half[2]) & (z <= box.half[2] + box.room_above)
 
 
+# The 3-vector dots of the references are elementwise products summed left to right (numpy's
+# sum of three), not ``@``: BLAS's ddot is that sum with some kernels and rounds the last bit
+# otherwise (the SkylakeX kernel OpenBLAS picks on an AVX-512 CPU), while the Python-float
+# sums of the code under test are the same bits on every machine.
+def dot3(a: np.ndarray, b: np.ndarray) -> float:
+    return float((a * b).sum())
+
+
+def norm(v: np.ndarray) -> float:
+    """The Euclidean norm as the square root of that sum (np.linalg.norm's is BLAS's dot)."""
+    return float(np.sqrt((v * v).sum()))
+
+
 def ref_top_z(box: Box) -> float:
-    return float(box.pos[2] + np.abs(box.R[2]) @ box.half)
+    return float(box.pos[2] + dot3(np.abs(box.R[2]), box.half))
 
 
 def ref_bottom_z(box: Box) -> float:
-    return float(box.pos[2] - np.abs(box.R[2]) @ box.half)
+    return float(box.pos[2] - dot3(np.abs(box.R[2]), box.half))
 
 
 def ref_rim(box: Box, fraction: float, corners: bool) -> np.ndarray:
@@ -56,7 +69,7 @@ def ref_rim(box: Box, fraction: float, corners: bool) -> np.ndarray:
 
 def ref_distance_to(box: Box, point: np.ndarray) -> float:
     local = ((np.asarray(point, dtype=float)[None] - box.pos) @ box.R)[0]
-    return float(np.linalg.norm(np.maximum(np.abs(local) - box.half, 0.0)))
+    return norm(np.maximum(np.abs(local) - box.half, 0.0))
 
 
 def ref_count(scene: Scene) -> Counts:
@@ -77,7 +90,7 @@ def ref_count(scene: Scene) -> Counts:
 def ref_opening_within(p: np.ndarray, dst: Box, fraction: float) -> tuple[bool, float]:
     local = ((p[None] - dst.pos) @ dst.R)[0]
     inside = bool((np.abs(local[:2]) < dst.half[:2] * fraction).all())
-    return inside, float(np.linalg.norm(p[:2] - dst.pos[:2]))
+    return inside, norm(p[:2] - dst.pos[:2])
 
 
 # --- random scenes ------------------------------------------------------------------------------
@@ -190,7 +203,7 @@ def test_box_heights_rims_and_distances_are_the_formulas():
             for p in (s.ball_pos, s.grippers["gripper"], box.pos):
                 assert bits(box.distance_to(p)) == bits(ref_distance_to(box, p))
         a, b = s.source.pos, s.destination.pos
-        assert bits(horizontal_distance(a, b)) == bits(np.linalg.norm(a[:2] - b[:2]))
+        assert bits(horizontal_distance(a, b)) == bits(norm(a[:2] - b[:2]))
 
 
 def test_pouring_point_and_opening_are_the_formulas():
@@ -211,7 +224,7 @@ def test_pouring_point_and_opening_are_the_formulas():
         for name, v in (("inFrontOf", dx), ("behind", -dx), ("leftOf", dy), ("rightOf", -dy)):
             if v > cfg.placement_tolerance_m:
                 assert bits(lits[f"{name}(bowl,cup)"]) == bits(v)
-        near = float(np.linalg.norm(s.source.pos[:2] - s.destination.pos[:2]))
+        near = norm(s.source.pos[:2] - s.destination.pos[:2])
         assert bits(lits.get("near(cup,bowl)", lits.get("-near(cup,bowl)"))) == bits(near)
         clearance = float(s.source.bottom_centre()[2] - ref_top_z(s.destination))
         assert bits(lits.get("above(cup,bowl)", lits.get("-above(cup,bowl)"))) == bits(clearance)
