@@ -15,8 +15,10 @@ belongs to one group:
 
 and ``[collision].pairs`` in the task config lists which groups are checked against which, each
 with the task's d_s and d_i or its own (``[a, b, d_s, d_i]``: the hand holding the source nears
-the destination's rim when it pours); a hand is never checked against the object it holds, and
-``[collision].exclude`` drops pairs of links by name.
+the destination's rim when it pours); a hand is never checked against the object it holds (the
+holding arm's shapes within ``HAND_REACH`` of it at the start pose: its hand; the rest of that
+arm is, if the config pairs the arm with ``held``), and ``[collision].exclude`` drops pairs of
+links by name.
 :meth:`CollisionScene.close_pairs` runs, per tick:
 
 1. ``mj_kinematics`` at the tick's joint positions (the same tree as pinocchio's: one URDF);
@@ -59,6 +61,10 @@ GROUPS = ("right_arm", "left_arm", "body", "held", "statics", "containers")
 ROBOT_GROUPS = ("right_arm", "left_arm", "body", "held")
 #: How much nearer than its start distance a pair that starts inside d_s may come (m).
 START_MARGIN = 0.005
+#: The holding arm's shapes this near a held object at the start pose are its hand (m): never
+#: checked against it (they touch it, and move with it). The rest of the arm is: a tilted pot
+#: was pressed 90-230 mm into the right shoulder and forearm of the arm holding it.
+HAND_REACH = 0.03
 #: How far beyond the reach a pair's lower bound must be for its narrow phase to be skipped (m):
 #: well above GJK's tolerance, so a skipped pair is one ``mj_geomDistance`` puts beyond it too.
 _SKIP_MARGIN = 1.0e-4
@@ -266,6 +272,20 @@ class CollisionScene:
         ]
         hands = {f: side for side, f in spec.tool_frames.items()}
         held_side = {f"held:{o}": hands.get(f) for o, f in held.items()}
+        # the holding hand: the holding arm's shapes within HAND_REACH of what it holds at q0
+        self.data.qpos[self._qadr] = q0
+        mujoco.mj_kinematics(m, self.data)
+        ft = np.zeros(6)
+        hand_of: set[tuple[int, int]] = set()
+        for x in range(m.ngeom):
+            side = held_side.get(self.geom_name[x])
+            if not side:
+                continue
+            for y in range(m.ngeom):
+                if group[y] == f"{side}_arm":
+                    d = mujoco.mj_geomDistance(m, self.data, x, y, HAND_REACH, ft)
+                    if d < HAND_REACH:
+                        hand_of.add((x, y))
         cand: list[tuple[int, int]] = []
         # (group, group) -> the pair's own (safety, influence), None for the defaults
         wanted: dict[tuple[str, str], tuple[float, float] | None] = {}
@@ -285,14 +305,11 @@ class CollisionScene:
                     continue
                 if _excluded(self.body_name[a], self.body_name[b], exclude):
                     continue
-                # a held object is never checked against the arm holding it
-                for x, y in ((a, b), (b, a)):
-                    side = held_side.get(self.geom_name[x])
-                    if side and group[y] == f"{side}_arm":
-                        break
-                else:
-                    cand.append((a, b))
-                    own_of.append(wanted[(group[a], group[b])])
+                # a held object is never checked against the hand holding it
+                if (a, b) in hand_of or (b, a) in hand_of:
+                    continue
+                cand.append((a, b))
+                own_of.append(wanted[(group[a], group[b])])
         self.candidates = np.array(cand, dtype=int).reshape(-1, 2)
         # bounding spheres around the geoms' boxes (MuJoCo's geom_aabb: centre, half sizes in
         # the geom frame), and the half sizes of the scene's boxes (a cylinder's box: r, r, h)

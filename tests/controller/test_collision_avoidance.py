@@ -155,6 +155,27 @@ def test_excluded_link_pairs_are_never_candidates(pr2, start_q):
     assert names((("r_gripper_*", "l_gripper_*"),)) == kept
 
 
+def test_the_holding_arm_is_checked_against_what_it_holds_but_not_its_hand(pr2, start_q):
+    """A held object is never checked against the hand holding it (the shapes within
+    ``HAND_REACH`` of it at the start pose), but the rest of the holding arm is: a tilted pot
+    went 90-230 mm into the right shoulder and forearm of the arm holding it."""
+    from controller.collision import HAND_REACH
+
+    scene, objects, _ = _scene(pr2, start_q, obstacle=False)
+    cs = CollisionScene(pr2.description, scene, objects, start_q, (("right_arm", "held"),), 0.1, 16)
+    bodies = {cs.body_name[b] for a, b in cs.candidates if cs.group[a] == "held"}
+    bodies |= {cs.body_name[a] for a, b in cs.candidates if cs.group[b] == "held"}
+    assert {"r_shoulder_pan_link", "r_shoulder_lift_link", "r_forearm_link"} <= bodies
+    assert not {b for b in bodies if b.startswith("r_gripper_")}, bodies
+    cs.data.qpos[cs._qadr] = start_q
+    import mujoco
+
+    mujoco.mj_kinematics(cs.model, cs.data)
+    ft = np.zeros(6)
+    for a, b in cs.candidates:  # every pair left starts beyond the hand's reach
+        assert mujoco.mj_geomDistance(cs.model, cs.data, a, b, 1.0, ft) >= HAND_REACH
+
+
 def test_exclude_must_name_pairs_of_links():
     from controller.config import _avoidance
 
