@@ -35,10 +35,17 @@ class FrameConfig:
     primitives: dict[str, str]
     object: str | None = None
     rotation_axis: str = "object_z"
+    #: the axis a negative tilt turns about: ``"n_t"`` (the paper's fixed tilt axis) or
+    #: ``"upright"`` (from the frame's pose, straight back to vertical; controller/twist.py)
+    tilt_back_axis: str = "n_t"
     push_axis: str = "x"
     follow: str | None = None
     linear_weight: float = 1.0e4
     angular_weight: float = 1.0e4
+
+
+#: What a frame's ``tilt_back_axis`` may say (see :class:`FrameConfig`).
+TILT_BACK_AXES = ("n_t", "upright")
 
 
 #: What ``[safety].old_decision`` may say (see :class:`Safety`).
@@ -254,6 +261,12 @@ def _frame(raw: dict[str, Any]) -> FrameConfig:
     eq = raw.get("equation", "eq1")
     if eq not in ("eq1", "eq3"):
         raise ValueError(f"frame {raw.get('name')!r}: equation must be eq1 or eq3, not {eq!r}")
+    back = str(raw.get("tilt_back_axis", "n_t"))
+    if back not in TILT_BACK_AXES:
+        raise ValueError(
+            f"frame {raw.get('name')!r}: tilt_back_axis must be one of "
+            f"{TILT_BACK_AXES}, not {back!r}"
+        )
     arms = tuple(raw.get("arms", ()))
     if not arms:
         raise ValueError(f"frame {raw.get('name')!r}: needs at least one arm")
@@ -264,6 +277,7 @@ def _frame(raw: dict[str, Any]) -> FrameConfig:
         primitives=prims,
         object=raw.get("object"),
         rotation_axis=raw.get("rotation_axis", "object_z"),
+        tilt_back_axis=back,
         push_axis=raw.get("push_axis", "x"),
         follow=raw.get("follow"),
         linear_weight=float(raw.get("linear_weight", 1.0e4)),

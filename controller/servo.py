@@ -26,7 +26,14 @@ from controller.model import RobotModel
 from controller.qp import FullBodyQP
 from controller.tasks import FrameTwistTask
 from controller.tasks.clearance import clearance_rows
-from controller.twist import boolean_set, eq1_twist, eq3_twist, primitive_name, tilt_direction
+from controller.twist import (
+    boolean_set,
+    eq1_twist,
+    eq3_twist,
+    primitive_name,
+    tilt_back_axis,
+    tilt_direction,
+)
 
 log = logging.getLogger("kbs.controller")
 
@@ -193,7 +200,8 @@ class Servo:
         g = self.task.gains
         if f.equation == "eq1":
             n_z = T.rotation[:, 2] if f.rotation_axis == "object_z" else np.array([0, 0, 1.0])
-            xi = eq1_twist(b, g, self.n_t, n_z, hints.towards, hints.rotate_sign)
+            back = tilt_back_axis(T.rotation[:, 2]) if f.tilt_back_axis == "upright" else None
+            xi = eq1_twist(b, g, self.n_t, n_z, hints.towards, hints.rotate_sign, back)
         else:
             xi = eq3_twist(b, g, self._push_axis(f, hints))
         if f.follow is not None and f.follow in done:

@@ -20,6 +20,17 @@ i.e. tilts at 3 beta (a theory's fast or gentle variant of a paper primitive, e.
 drain_precise's ``increaseTiltingFast``). When several active primitives share a token it takes
 the largest of their values, so a gentle variant never slows the paper's primitive beside it.
 
+A frame may take its tilt-back axis from its own pose (``tilt_back_axis = "upright"`` in the task
+config): while the net tilt command is negative it turns about
+
+    n_b = (z_f x z) / |z_f x z|,
+
+the axis whose positive rotation moves the frame's height axis z_f straight back to the vertical
+z (d z_f / dt = n_b x z_f points up the great circle), instead of the fixed n_t. A frame whose
+height axis has drifted out of the plane n_t tilts in (a pot turned about its own axis while
+tilted, a QP that tracks the rotation imperfectly) never comes upright about n_t: it passes the
+nearest point and tips over on the other side.
+
 Two tokens besides the paper's are accepted: ``w+`` moves along the horizontal unit vector from
 the source towards the destination (for ``moveTowards``), and ``r~`` rotates about n_z with the
 sign SEMINT measured (for ``rotateTowards``: turn the pouring corner towards the destination).
@@ -116,11 +127,13 @@ def eq1_twist(
     n_z: np.ndarray,
     towards: np.ndarray | None = None,
     rotate_sign: float = 0.0,
+    n_back: np.ndarray | None = None,
 ) -> np.ndarray:
     """Eq. (1): desired twist (v, w) of the controlled frame in the common frame.
 
     ``towards`` is the horizontal unit vector source -> destination used by ``w+``/``w-``;
-    ``rotate_sign`` (+1, -1 or 0) is the sign of the rotation ``r~`` asks for.
+    ``rotate_sign`` (+1, -1 or 0) is the sign of the rotation ``r~`` asks for; ``n_back``, when
+    given, is the axis a negative net tilt turns about (rate ``-tilt``) instead of ``-n_t``.
     """
     # Python floats: the same products and sums, in the same order, as the vector expressions
     # above (every step one IEEE operation either way), at a fifth of numpy's per-call cost
@@ -135,8 +148,24 @@ def eq1_twist(
     r = float(b["r+"] - b["r-"] + b["r~"] * float(np.sign(rotate_sign)))
     tilt = float(beta * b["t+"] - gains.gamma * b["t-"])
     n_t_, n_z_ = np.asarray(n_t, float).tolist(), np.asarray(n_z, float).tolist()
+    if n_back is not None and tilt < 0.0:
+        n_t_, tilt = np.asarray(n_back, float).tolist(), -tilt
     w = [a * tilt + c * beta * r for a, c in zip(n_t_, n_z_, strict=True)]
     return np.array(v + w)
+
+
+def tilt_back_axis(z_frame: np.ndarray, min_sin: float = 0.01) -> np.ndarray | None:
+    """n_b: the unit axis turning the height axis ``z_frame`` straight back up (module doc).
+
+    ``None`` within ``asin(min_sin)`` (0.6 degrees) of upright, where the axis is not defined
+    well and the fixed n_t serves.
+    """
+    x, y, z = (float(c) for c in z_frame)
+    # z_f x (0, 0, 1) = (y, -x, 0)
+    s = (x * x + y * y) ** 0.5
+    if s < min_sin * (x * x + y * y + z * z) ** 0.5:
+        return None
+    return np.array([y / s, -x / s, 0.0])
 
 
 def eq3_twist(b: Mapping[str, float], gains: Gains, n_p: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ from controller.twist import (
     eq3_twist,
     parse_axis,
     primitive_name,
+    tilt_back_axis,
     tilt_direction,
 )
 
@@ -182,3 +183,72 @@ def test_eq1_is_bit_identical_to_its_vector_form():
         want = _eq1_vectors(b, g, n_t, n_z, towards, sign)
         assert got.dtype == want.dtype and got.shape == (6,)
         assert got.tobytes() == want.tobytes()
+
+
+def _rotate(v: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
+    """``v`` turned by the angular velocity ``w`` for ``dt`` (Rodrigues)."""
+    angle = float(np.linalg.norm(w)) * dt
+    if angle == 0.0:
+        return v
+    k = w / np.linalg.norm(w)
+    return v * np.cos(angle) + np.cross(k, v) * np.sin(angle) + k * (k @ v) * (1 - np.cos(angle))
+
+
+def _least_tilt_deg(n_back_of, z0: np.ndarray, steps: int = 150, dt: float = 0.01) -> float:
+    """Drive decreaseTilting for ``steps`` ticks from height axis ``z0``; the least tilt met."""
+    b, _ = boolean_set(["decreaseTilting(pot)"], load_task("drain").frames[0].primitives)
+    z, least = z0, 180.0
+    for _ in range(steps):
+        w = eq1_twist(b, G, N_T, z, n_back=n_back_of(z))[3:]
+        z = _rotate(z, w, dt)
+        least = min(least, float(np.degrees(np.arccos(np.clip(z[2], -1, 1)))))
+    return least
+
+
+def test_tilt_back_axis_turns_the_height_axis_straight_up():
+    for z in ([0.0, -0.6, 0.8], [0.3, 0.4, -0.5], [-0.2, 0.1, 0.97]):
+        z = np.array(z) / np.linalg.norm(z)
+        n_b = tilt_back_axis(z)
+        assert n_b is not None and n_b[2] == 0.0
+        np.testing.assert_allclose(np.linalg.norm(n_b), 1.0)
+        dz = np.cross(n_b, z)  # d z / dt for a unit positive rotation about n_b
+        # all of it goes up the great circle to the vertical: along z's projection off z
+        up_tangent = np.array([0.0, 0.0, 1.0]) - z[2] * z
+        np.testing.assert_allclose(dz, up_tangent / np.linalg.norm(up_tangent), atol=1e-12)
+    assert tilt_back_axis(np.array([0.0, 0.001, 1.0])) is None  # within 0.6 degrees: n_t serves
+
+
+def test_decrease_tilting_about_the_upright_axis_comes_upright_where_n_t_cannot():
+    """A pot leaning 14 degrees off the plane n_t tilts in (faithful drain, goal 40, seed 331):
+    about n_t it never gets nearer than 14 degrees and tips over; about n_b it comes upright."""
+    lean = np.radians(14.0)
+    tilt = np.radians(70.0)
+    # tilted 70 degrees about n_t (= -x: towards +y), then leaning 14 degrees along x, out of
+    # the plane n_t tilts in; turning about n_t keeps that x component
+    z0 = np.array([np.sin(lean), np.cos(lean) * np.sin(tilt), np.cos(lean) * np.cos(tilt)])
+    assert _least_tilt_deg(lambda z: None, z0) > 13.0
+    assert _least_tilt_deg(tilt_back_axis, z0) < 1.0
+    # a negative net tilt only: increaseTilting still tips about n_t
+    b, _ = boolean_set(["increaseTilting(pot)"], TABLE)
+    np.testing.assert_allclose(
+        eq1_twist(b, G, N_T, N_Z, n_back=tilt_back_axis(z0))[3:], G.beta * N_T
+    )
+
+
+def test_a_frame_names_its_tilt_back_axis_or_is_refused():
+    assert load_task("drain").frames[0].tilt_back_axis == "upright"
+    assert load_task("pour").frames[0].tilt_back_axis == "n_t"
+    raw = {
+        "name": "t",
+        "frames": [
+            {
+                "name": "f",
+                "equation": "eq1",
+                "arms": ["right"],
+                "primitives": {},
+                "tilt_back_axis": "sideways",
+            }
+        ],
+    }
+    with pytest.raises(ValueError, match="tilt_back_axis must be one of"):
+        parse_task(raw)
