@@ -60,7 +60,7 @@ import logging
 import math
 import secrets
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -509,7 +509,7 @@ class ControlLoop:
             posture = () if hold else self._posture(p)
             if posture:  # the safe posture: e.g. turn the source back upright, then hold
                 hints = servo_hints(p.scene, self.semint, self.interp.memory)
-                res = self.servo.tick(p.q, posture, hints)
+                res = self.servo.tick(p.q, posture, replace(hints, upright_back=True))
                 self._twists = res.twists
                 cmd = self._command(p.state, res.qdot, reason=f"safe posture: {why}")
             else:
