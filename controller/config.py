@@ -36,7 +36,8 @@ class FrameConfig:
     object: str | None = None
     rotation_axis: str = "object_z"
     #: the axis a negative tilt turns about: ``"n_t"`` (the paper's fixed tilt axis) or
-    #: ``"upright"`` (from the frame's pose, straight back to vertical; controller/twist.py)
+    #: ``"n_t_then_upright"`` (n_t while it still brings the frame up, then straight up;
+    #: controller/twist.py)
     tilt_back_axis: str = "n_t"
     push_axis: str = "x"
     follow: str | None = None
@@ -45,7 +46,7 @@ class FrameConfig:
 
 
 #: What a frame's ``tilt_back_axis`` may say (see :class:`FrameConfig`).
-TILT_BACK_AXES = ("n_t", "upright")
+TILT_BACK_AXES = ("n_t", "n_t_then_upright")
 
 
 #: What ``[safety].old_decision`` may say (see :class:`Safety`).

@@ -31,7 +31,7 @@ from controller.twist import (
     eq1_twist,
     eq3_twist,
     primitive_name,
-    tilt_back_axis,
+    tilt_back_choice,
     tilt_direction,
 )
 
@@ -47,8 +47,8 @@ def yaw_rotation(yaw: float) -> np.ndarray:
 @dataclass(frozen=True)
 class Hints:
     """Scene-dependent directions for the special tokens (in C): ``w+`` and ``r~``; and whether
-    a negative tilt turns straight back up whatever the frame's ``tilt_back_axis`` (the safe
-    posture: it must reach upright, not a point of a fixed axis' circle)."""
+    a negative tilt turns about n_t and then straight up whatever the frame's ``tilt_back_axis``
+    (the safe posture: it must reach upright, not the nearest point of n_t's circle)."""
 
     towards: np.ndarray | None = None
     rotate_sign: float = 0.0
@@ -203,8 +203,8 @@ class Servo:
         g = self.task.gains
         if f.equation == "eq1":
             n_z = T.rotation[:, 2] if f.rotation_axis == "object_z" else np.array([0, 0, 1.0])
-            upright = hints.upright_back or f.tilt_back_axis == "upright"
-            back = tilt_back_axis(T.rotation[:, 2]) if upright else None
+            upright = hints.upright_back or f.tilt_back_axis == "n_t_then_upright"
+            back = tilt_back_choice(T.rotation[:, 2], self.n_t) if upright else None
             xi = eq1_twist(b, g, self.n_t, n_z, hints.towards, hints.rotate_sign, back)
         else:
             xi = eq3_twist(b, g, self._push_axis(f, hints))

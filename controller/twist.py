@@ -20,16 +20,21 @@ i.e. tilts at 3 beta (a theory's fast or gentle variant of a paper primitive, e.
 drain_precise's ``increaseTiltingFast``). When several active primitives share a token it takes
 the largest of their values, so a gentle variant never slows the paper's primitive beside it.
 
-A frame may take its tilt-back axis from its own pose (``tilt_back_axis = "upright"`` in the task
-config): while the net tilt command is negative it turns about
+A frame may turn back up about an axis taken from its own pose (``tilt_back_axis =
+"n_t_then_upright"`` in the task config): while the net tilt command is negative it turns about
+the fixed n_t as long as that lowers its tilt at least half as fast as turning straight up would,
+and from there about
 
     n_b = (z_f x z) / |z_f x z|,
 
 the axis whose positive rotation moves the frame's height axis z_f straight back to the vertical
-z (d z_f / dt = n_b x z_f points up the great circle), instead of the fixed n_t. A frame whose
-height axis has drifted out of the plane n_t tilts in (a pot turned about its own axis while
-tilted, a QP that tracks the rotation imperfectly) never comes upright about n_t: it passes the
-nearest point and tips over on the other side.
+z (d z_f / dt = n_b x z_f points up the great circle). About n_t the tilt falls at
+((n_t x z_f) . z) / |z_f x z| per unit of rotation, 1 while z_f leans in the plane n_t tilts
+in; a frame whose height axis has drifted out of that plane (a pot turned about its own axis
+while tilted, a QP that tracks the rotation imperfectly) never comes upright about n_t: it
+passes its nearest point and tips over on the other side. Retracing the path of the tilt about
+n_t while it works keeps a pot's pouring corner where it was (turned straight up from 88
+degrees, drain_precise's corner swung 60 degrees off the bowl and spilled).
 
 Two tokens besides the paper's are accepted: ``w+`` moves along the horizontal unit vector from
 the source towards the destination (for ``moveTowards``), and ``r~`` rotates about n_z with the
@@ -166,6 +171,34 @@ def tilt_back_axis(z_frame: np.ndarray, min_sin: float = 0.01) -> np.ndarray | N
     if s < min_sin * (x * x + y * y + z * z) ** 0.5:
         return None
     return np.array([y / s, -x / s, 0.0])
+
+
+#: n_t serves a tilt back while it lowers the tilt at least this fraction of the straight rate.
+TILT_BACK_MIN_RATE = 0.5
+
+
+def n_t_tilt_back_rate(z_frame: np.ndarray, n_t: np.ndarray) -> float:
+    """How fast turning back about n_t (a rotation about -n_t) lowers the tilt of ``z_frame``,
+    per unit of rotation: 1 in n_t's plane, 0 at its nearest point to upright, negative past it.
+
+    With the unit rotation -n_t, d z_f / dt = z_f x n_t, whose vertical part is
+    (z_f x n_t)_z = x n_ty - y n_tx; the tilt theta (cos theta = z_f . z) falls at that over
+    sin theta = |z_f x z|.
+    """
+    x, y, _ = (float(c) for c in z_frame)
+    a, b, _ = (float(c) for c in n_t)
+    s = (x * x + y * y) ** 0.5
+    return 1.0 if s == 0.0 else (x * b - y * a) / s
+
+
+def tilt_back_choice(
+    z_frame: np.ndarray, n_t: np.ndarray, min_rate: float = TILT_BACK_MIN_RATE
+) -> np.ndarray | None:
+    """The axis a tilt back turns about: ``None`` (the fixed n_t) while it lowers the tilt at
+    ``min_rate`` or more of the straight rate, else n_b (``tilt_back_axis``)."""
+    if n_t_tilt_back_rate(z_frame, n_t) >= min_rate:
+        return None
+    return tilt_back_axis(z_frame)
 
 
 def eq3_twist(b: Mapping[str, float], gains: Gains, n_p: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ from controller.loop import (
     Options,
     Step,
 )
-from controller.twist import tilt_back_axis
+from controller.twist import TILT_BACK_MIN_RATE, n_t_tilt_back_rate, tilt_back_axis
 from protocol import Command
 
 TOKEN = "kbs/alive/reasoner/r1"
@@ -492,10 +492,11 @@ def test_the_safe_posture_turns_the_source_upright_when_the_reasoner_is_lost(pr2
     assert stopped(upright.answer(1)[1], "liveliness")  # upright: hold still
 
 
-def test_the_safe_posture_turns_straight_back_up_whatever_the_tilt_axis(pr2, hold_q):
+def test_the_safe_posture_turns_straight_back_up_where_n_t_no_longer_does(pr2, hold_q):
     """Pour keeps the paper's fixed tilt axis while it follows the theory, but its safe posture
-    turns about the axis that brings the cup upright: about n_t a cup leaning out of n_t's plane
-    would stop short of upright (the posture ends when it passes its least tilt)."""
+    turns about the axis that brings the cup upright once n_t no longer does (here, a cup
+    turned 100 degrees in the hand's frame): about n_t a cup leaning out of n_t's plane would
+    stop short of upright (the posture ends when it passes its least tilt)."""
     rig = Rig(pr2, hold_q(pr2), posture=True)
     loop = rig.loop
     assert loop.task.frames[0].tilt_back_axis == "n_t"
@@ -507,6 +508,7 @@ def test_the_safe_posture_turns_straight_back_up_whatever_the_tilt_axis(pr2, hol
     assert step.command.reason.startswith("safe posture: ")
     w = loop._twists["source"][3:]
     z = loop.servo.frame_placement_c("source").rotation[:, 2]
+    assert n_t_tilt_back_rate(z, loop.servo.n_t) < TILT_BACK_MIN_RATE  # n_t has done its part
     n_b = tilt_back_axis(z)
     assert n_b is not None and abs(float(n_b @ loop.servo.n_t)) < 0.99  # the two axes differ here
     np.testing.assert_allclose(w, loop.task.gains.gamma * n_b, atol=1e-12)

@@ -13,9 +13,11 @@ from controller.twist import (
     boolean_set,
     eq1_twist,
     eq3_twist,
+    n_t_tilt_back_rate,
     parse_axis,
     primitive_name,
     tilt_back_axis,
+    tilt_back_choice,
     tilt_direction,
 )
 
@@ -218,16 +220,26 @@ def test_tilt_back_axis_turns_the_height_axis_straight_up():
     assert tilt_back_axis(np.array([0.0, 0.001, 1.0])) is None  # within 0.6 degrees: n_t serves
 
 
-def test_decrease_tilting_about_the_upright_axis_comes_upright_where_n_t_cannot():
+def test_decrease_tilting_comes_upright_about_n_t_then_straight_up_where_n_t_alone_cannot():
     """A pot leaning 14 degrees off the plane n_t tilts in (faithful drain, goal 40, seed 331):
-    about n_t it never gets nearer than 14 degrees and tips over; about n_b it comes upright."""
+    about n_t it never gets nearer than 14 degrees and tips over; about n_t and then n_b it
+    comes upright, and in n_t's plane it keeps the paper's n_t all the way."""
     lean = np.radians(14.0)
     tilt = np.radians(70.0)
     # tilted 70 degrees about n_t (= -x: towards +y), then leaning 14 degrees along x, out of
     # the plane n_t tilts in; turning about n_t keeps that x component
     z0 = np.array([np.sin(lean), np.cos(lean) * np.sin(tilt), np.cos(lean) * np.cos(tilt)])
     assert _least_tilt_deg(lambda z: None, z0) > 13.0
+    assert _least_tilt_deg(lambda z: tilt_back_choice(z, N_T), z0) < 1.0
     assert _least_tilt_deg(tilt_back_axis, z0) < 1.0
+    in_plane = np.array([0.0, np.sin(tilt), np.cos(tilt)])
+    assert n_t_tilt_back_rate(in_plane, N_T) == pytest.approx(1.0)
+    assert n_t_tilt_back_rate(-in_plane * [1, 1, -1], N_T) == pytest.approx(-1.0)  # past it
+    assert tilt_back_choice(in_plane, N_T) is None  # n_t serves: the paper's eq. (1) exactly
+    # out of the plane, n_t lowers the tilt at the cosine of the angle between the two paths
+    assert n_t_tilt_back_rate(z0, N_T) == pytest.approx(
+        np.cos(lean) * np.sin(tilt) / np.hypot(np.sin(lean), np.cos(lean) * np.sin(tilt))
+    )
     # a negative net tilt only: increaseTilting still tips about n_t
     b, _ = boolean_set(["increaseTilting(pot)"], TABLE)
     np.testing.assert_allclose(
@@ -236,7 +248,7 @@ def test_decrease_tilting_about_the_upright_axis_comes_upright_where_n_t_cannot(
 
 
 def test_a_frame_names_its_tilt_back_axis_or_is_refused():
-    assert load_task("drain").frames[0].tilt_back_axis == "upright"
+    assert load_task("drain").frames[0].tilt_back_axis == "n_t_then_upright"
     assert load_task("pour").frames[0].tilt_back_axis == "n_t"
     raw = {
         "name": "t",
