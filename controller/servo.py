@@ -203,8 +203,11 @@ class Servo:
         g = self.task.gains
         if f.equation == "eq1":
             n_z = T.rotation[:, 2] if f.rotation_axis == "object_z" else np.array([0, 0, 1.0])
+            # the tilt-back axis matters only while decreaseTilting is active (a negative net tilt)
             upright = hints.upright_back or f.tilt_back_axis == "n_t_then_upright"
-            back = tilt_back_choice(T.rotation[:, 2], self.n_t) if upright else None
+            back = None
+            if upright and b["t-"] > 0.0:
+                back = tilt_back_choice(T.rotation[:, 2], self.n_t)
             xi = eq1_twist(b, g, self.n_t, n_z, hints.towards, hints.rotate_sign, back)
         else:
             xi = eq3_twist(b, g, self._push_axis(f, hints))
